@@ -65,6 +65,42 @@ def resample(values: dict[str, np.ndarray], n_new: int, qd_scale: float = 1.0) -
     return out
 
 
+def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.ndarray]:
+    """Make interpolated interval variables agree with the interpolated nodes (a coarse-to-fine seed).
+
+    Interpolation keeps a coarse step's stance force on fine steps whose foot is already in the air
+    and keeps a slack that no longer covers the slip, so the seed violates complementarity by tens of
+    body-weight metres. Here: no force on a contact that ends its step more than 2% of the
+    characteristic length above the ground, the sliding slack set to the slip speed over each step,
+    and eps raised to the largest remaining complementarity product (capped at its bound of 1), so
+    the seed is feasible in every complementarity row that eps can cover. Halves the fine stage's
+    iterations on the Finger Runner (bench/NOTES.md).
+    """
+    s, dyn = nlp.settings, nlp.dyn
+    nc = len(dyn.contact_names)
+    if nc == 0:
+        return values
+    out = {k: v.copy() for k, v in values.items()}
+    N = len(out["h"])
+    P = np.stack([np.array(dyn.contact_pos(out["q"][k])) for k in range(N + 1)])   # N+1 x 3 x nc
+    dt = out["h"] * s.hm
+    vt = (P[1:, :2, :] - P[:-1, :2, :]) / dt[:, None, None]                         # N x 2 x nc
+    if s.mode == "sagittal":
+        vt[:, 1, :] = 0.0
+    z = P[1:, 2, :]                                                                 # N x nc
+    air = z > 0.02 * nlp.scales.length
+    out["fn"][air] = 0.0
+    out["beta"][air] = 0.0
+    along = np.einsum("de,kec->kcd", nlp.dirs, vt)                                  # N x nc x K
+    out["gamma"] = np.clip(np.max(-along, axis=2), 0.0, None)
+    cone = s.mu * out["fn"] - out["beta"].sum(axis=2)
+    slide = out["gamma"][:, :, None] + along
+    worst = max(float(np.max(np.maximum(z, 0) * out["fn"])), float(np.max(cone * out["gamma"])),
+                float(np.max(out["beta"] * slide)), float(out["eps"][0]))
+    out["eps"] = np.array([min(worst, 1.0)])
+    return out
+
+
 def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
     """The default guess plus a leg swing: each contact's chain of joints oscillates, legs on the
     left/right and fore/hind halves half a period apart (bipeds alternate, quadrupeds trot,

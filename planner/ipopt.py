@@ -142,6 +142,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
         "iteration_callback_step": 1,
         "error_on_fail": False,
     }
+    if s.linear_solver == "mumps":
+        opts["ipopt.mumps_pivot_order"] = s.mumps_pivot_order
     if mu_init is not None:
         opts["ipopt.mu_init"] = mu_init
     for name, value in s.ipopt_options:
@@ -157,9 +159,9 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     try:
         res = solver(x0=x0, lbx=nlp.lbw if lbw is None else lbw, ubx=nlp.ubw if ubw is None else ubw,
                      lbg=nlp.lbg, ubg=nlp.ubg)
+        wall = time.monotonic() - t0
     finally:
         progress.close()
-    wall = time.monotonic() - t0
     st = solver.stats()
     status = st.get("return_status", "unknown")
     x = np.array(res["x"]).ravel()

@@ -12,7 +12,7 @@ import numpy as np
 
 from planner.dynamics import Dynamics, base_position, base_rotation, get_dynamics, quat_wxyz
 from planner.errors import ImpossibleTaskError, WarmStartError
-from planner.guess import default_guess, gait_guess, resample
+from planner.guess import default_guess, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
 from planner.nlp import NLP, build_nlp
 from planner.residuals import TOLERANCES, compute_residuals
@@ -162,7 +162,8 @@ def _coarse_settings(s: PlanSettings) -> PlanSettings | None:
     if s.coarse_factor <= 1 or s.nodes < 4 * s.coarse_factor:
         return None
     n = max(4, s.nodes // s.coarse_factor)
-    return s.with_(nodes=n, hm=s.hm * s.nodes / n, tol=s.coarse_tol, constr_viol_tol=s.coarse_constr_viol_tol)
+    return s.with_(nodes=n, hm=s.hm * s.nodes / n, tol=s.coarse_tol, constr_viol_tol=s.coarse_constr_viol_tol,
+                   mumps_pivot_order=7)
 
 
 def effort_energy(traj: Trajectory) -> float:
@@ -204,7 +205,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)
             h_new = resample(old, s.nodes)["h"]
-            vals = resample(old, s.nodes, qd_scale=float(warm_start.t[-1]) / float(h_new.sum() * s.hm))
+            vals = settle_contacts(resample(old, s.nodes, qd_scale=float(warm_start.t[-1]) / float(h_new.sum() * s.hm)),
+                                   fine)
             x0 = fine.vars.pack(vals)
             mu_init = 1e-4
         else:
@@ -225,7 +227,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                     traj = trajectory_from_values(m, coarse, vals_c, s.task)
                     return _finish(m, s, coarse, dyn, traj, vals_c, stages, out, oc.status, False, True,
                                    t_dyn, t_nlp, t_all)
-                vals = resample(coarse.vars.unpack(oc.x), s.nodes)
+                vals = settle_contacts(resample(coarse.vars.unpack(oc.x), s.nodes), fine)
                 mu_init = 1e-4
             else:
                 vals = _guess(fine, m)

@@ -34,12 +34,16 @@ class PlanSettings:
     energy_stage: bool = False
     coarse_factor: int = 3                 # solve N/coarse_factor nodes first; 1 = no coarse stage
     coarse_tol: float = 1e-4               # IPOPT tol of the coarse stage (it only seeds the fine one)
-    coarse_constr_viol_tol: float = 1e-8
+    coarse_constr_viol_tol: float = 1e-7
     tol: float = 1e-4
-    constr_viol_tol: float = 1e-8
+    constr_viol_tol: float = 1e-7           # 10x inside the residual tolerance of 1e-6
     max_iter: int = 3000
     max_time: float | None = None
     linear_solver: str = "mumps"
+    # MUMPS fill-reducing ordering. 6 = QAMD: on the banded KKT systems of a 150-node transcription
+    # it factorises 1.2-1.5x faster than the METIS nested dissection that MUMPS's automatic choice (7)
+    # takes at that size; the coarse stage keeps 7, which picks AMF there (bench/NOTES.md)
+    mumps_pivot_order: int = 6
     eps_weight: float = 1e3
     reg_weight: float = 1e-3
     smooth_weight: float = 0.0             # weight of sum (u[k+1] - u[k])^2 / N: less torque chatter
@@ -90,6 +94,8 @@ class PlanSettings:
             bad("pitch_limit", "must be in (0, 1.5] rad")
         if not (isinstance(self.friction_directions, int) and self.friction_directions >= 1):
             bad("friction_directions", "must be a positive integer")
+        if self.mumps_pivot_order not in range(8) or self.mumps_pivot_order == 1:
+            bad("mumps_pivot_order", "must be 0 (AMD), 2 (AMF), 3 (SCOTCH), 4 (PORD), 5 (METIS), 6 (QAMD) or 7 (auto)")
         if self.coarse_factor < 1:
             bad("coarse_factor", "must be at least 1")
         if self.max_time is not None and not self.max_time > 0:

@@ -117,6 +117,34 @@ def test_warm_start_from_other_node_count(runner, reach, tmp_path):
     assert len(r.report["stages"]) == 1  # no coarse stage when warm-started
 
 
+def test_settled_seed_satisfies_complementarity_that_interpolation_breaks(runner, reach):
+    """A converged 30-node plan interpolated to 90 nodes violates z fn <= eps; settled, it does not."""
+    import casadi as ca
+
+    from planner.guess import resample, settle_contacts
+    from planner.nlp import build_nlp
+    from planner.plan import values_from_trajectory
+
+    s = PlanSettings(nodes=90, hm=0.02 / 3, distance=1.0)
+    dyn = get_dynamics(runner, s.mode)
+    fine = build_nlp(runner, dyn, s)
+    raw = resample(values_from_trajectory(reach.trajectory, fine), s.nodes)
+    settled = settle_contacts(raw, fine)
+    g = ca.Function("g", [fine.w], [fine.g])
+    rows = fine.groups["complementarity"]
+
+    def worst(vals):
+        gv = np.array(g(np.clip(fine.vars.pack(vals), fine.lbw, fine.ubw))).ravel()
+        return float(np.max(gv[rows] - fine.ubg[rows]))
+
+    assert worst(raw) > 1e-3
+    assert worst(settled) <= 1e-12
+    # nodes untouched; a contact high in the air carries no force
+    assert np.array_equal(settled["q"], raw["q"])
+    z = np.stack([np.array(dyn.contact_pos(settled["q"][k + 1]))[2] for k in range(s.nodes)])
+    assert np.all(settled["fn"][z > 0.02 * fine.scales.length] == 0.0)
+
+
 def test_max_time_saves_interrupted_iterate(runner, tmp_path):
     rc = main(["plan", "finger_runner", "--nodes", "30", "--distance", "1", "--max-time", "0.3",
                "--coarse", "1", "--out", str(tmp_path), "--quiet"])
