@@ -12,8 +12,6 @@ import argparse
 import tempfile
 import time
 
-import casadi as ca
-
 from bench.common import write
 from planner.dynamics import build_dynamics
 from planner.nlp import build_nlp
@@ -31,13 +29,12 @@ TARGET_SOLVE = {"finger_runner": 7.0, "canine": 150.0, "humanoid": 60.0, "giraff
 
 
 def nlp_size(m, s: PlanSettings) -> dict:
+    """Sizes of the fine-stage NLP as IPOPT sees it (the Jacobian and upper-triangle Hessian it gets)."""
     dyn = build_dynamics(m, s.mode)
     nlp = build_nlp(m, dyn, s)
-    lam = ca.SX.sym("lam", nlp.g.shape[0])
-    jac = ca.jacobian_sparsity(nlp.g, nlp.w).nnz() if hasattr(ca, "jacobian_sparsity") else ca.jacobian(nlp.g, nlp.w).nnz()
-    hess = ca.hessian(nlp.f + ca.dot(lam, nlp.g), nlp.w)[0].sparsity()
-    return {"variables": nlp.vars.n, "constraints": int(nlp.g.shape[0]), "jac_nnz": int(jac),
-            "hess_nnz": int(ca.triu(hess).nnz()) if hasattr(ca, "triu") else int(hess.nnz())}
+    d = nlp.derivatives(nlp.f)
+    return {"variables": nlp.vars.n, "constraints": int(nlp.g.shape[0]),
+            "jac_nnz": int(d["jac_g"].sparsity_out(1).nnz()), "hess_nnz": int(d["hess_lag"].sparsity_out(0).nnz())}
 
 
 def run(only: list[str] | None = None, settings: PlanSettings | None = None) -> list[dict]:

@@ -151,7 +151,9 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     log_path.parent.mkdir(parents=True, exist_ok=True)
     log_path.write_text("")
     t_setup = time.monotonic()
-    solver = ca.nlpsol("gait", "ipopt", {"x": nlp.w, "f": nlp.f if f is None else f, "g": nlp.g}, opts)
+    f = nlp.f if f is None else f
+    opts.update(nlp.derivatives(f))
+    solver = ca.nlpsol("gait", "ipopt", {"x": nlp.w, "f": f, "g": nlp.g}, opts)
     t_setup = time.monotonic() - t_setup
     t0 = time.monotonic()
     progress.t0 = t0

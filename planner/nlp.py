@@ -106,11 +106,102 @@ class NLP:
     dirs: np.ndarray
     energy_expr: ca.SX
     groups: dict[str, list[int]]   # constraint rows of each kind (integration, dynamics, ...)
+    interval: "Interval"           # one interval's rows and their derivatives; rows 0..n_interval_rows
+    n_interval_rows: int
 
     @property
     def N(self) -> int:
         return self.settings.nodes
 
+    def derivatives(self, f: ca.SX) -> dict[str, ca.Function]:
+        """``grad_f``, ``jac_g`` and ``hess_lag`` for IPOPT, assembled from one interval's derivatives.
+
+        Every interval has the same rows in its own variables, so their Jacobian and Hessian are
+        derived once, symbolically, on ~50 variables, and evaluated per interval; nodes shared by
+        neighbouring intervals sum their Hessian blocks. This replaces CasADi's differentiation and
+        colouring of the whole unrolled graph, which took 2-9 s per solver set-up (bench/NOTES.md).
+        """
+        w, n, N, it = self.w, self.vars.n, self.N, self.interval
+        ng = int(self.g.shape[0])
+        nk = self.n_interval_rows // N
+        p = ca.SX.sym("p", 0)
+        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ng)
+        # Jacobian: each interval owns its rows, so the blocks never overlap
+        spj = it.jac.sparsity_out(0)
+        jr, jc = (np.array(a, dtype=np.int64) for a in spj.get_triplet())
+        R, C, NZ = [], [], []
+        for k in range(N):
+            Jk = it.jac(w[it.index[k].tolist()])
+            R.append(k * nk + jr)
+            C.append(it.index[k][jc])
+            NZ.append(Jk.nz[:] if spj.nnz() else ca.SX(0, 1))
+        extra = self.g[self.n_interval_rows:]
+        if extra.shape[0]:
+            Je = ca.jacobian(extra, w)
+            er, ec = (np.array(a, dtype=np.int64) for a in Je.sparsity().get_triplet())
+            R.append(self.n_interval_rows + er)
+            C.append(ec)
+            NZ.append(Je.nz[:])
+        jac = _assemble(ng, n, np.concatenate(R), np.concatenate(C), ca.vertcat(*NZ))
+        # Hessian (upper triangle): interval blocks, summed where neighbours share a node
+        sph = it.hess.sparsity_out(0)
+        hr, hc = (np.array(a, dtype=np.int64) for a in sph.get_triplet())
+        R, C, NZ = [], [], []
+        for k in range(N):
+            Hk = it.hess(w[it.index[k].tolist()], lam_g[k * nk:(k + 1) * nk])
+            gi, gj = it.index[k][hr], it.index[k][hc]
+            R.append(np.minimum(gi, gj))
+            C.append(np.maximum(gi, gj))
+            NZ.append(Hk.nz[:] if sph.nnz() else ca.SX(0, 1))
+        hess = _assemble(n, n, np.concatenate(R), np.concatenate(C), ca.vertcat(*NZ))
+        if extra.shape[0]:   # rows outside the intervals (periodicity) may be nonlinear in general
+            hess = hess + ca.triu(ca.hessian(ca.dot(lam_g[self.n_interval_rows:], extra), w)[0])
+        hess = hess + lam_f * ca.triu(ca.hessian(f, w)[0])
+        return {
+            "grad_f": ca.Function("grad_f", [w, p], [f, ca.gradient(f, w)], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("jac_g", [w, p], [self.g, jac], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("hess_lag", [w, p, lam_f, lam_g], [hess],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        }
+
+
+@dataclass(frozen=True)
+class Interval:
+    """One interval's constraint rows in its local variables (q, qd at both ends, u, fn, beta, gamma,
+    h, eps) with their Jacobian and the upper triangle of their Hessian; ``index[k]`` maps the local
+    variables of interval k into the flat decision vector."""
+    rows: ca.Function
+    jac: ca.Function
+    hess: ca.Function
+    index: np.ndarray     # N x n_local, int
+
+
+def _interval_index(V: "Vars", N: int, nq: int, nj: int, nc: int, K: int) -> np.ndarray:
+    off = {name: o for name, (o, _) in V.parts.items()}
+    rows = []
+    for k in range(N):
+        rows.append(np.concatenate([
+            off["q"] + k * nq + np.arange(nq), off["qd"] + k * nq + np.arange(nq),
+            off["q"] + (k + 1) * nq + np.arange(nq), off["qd"] + (k + 1) * nq + np.arange(nq),
+            off["u"] + k * nj + np.arange(nj), off["fn"] + k * nc + np.arange(nc),
+            off["beta"] + k * nc * K + np.arange(nc * K), off["gamma"] + k * nc + np.arange(nc),
+            [off["h"] + k], [off["eps"]]]))
+    return np.array(rows, dtype=np.int64)
+
+
+def _assemble(nrow: int, ncol: int, r: np.ndarray, c: np.ndarray, nz: ca.SX) -> ca.SX:
+    """Sparse nrow x ncol SX from triplets (r, c, nz); duplicate positions are summed."""
+    if len(r) == 0:
+        return ca.SX(nrow, ncol)
+    key = c * nrow + r                                    # column-major order = CasADi's nonzero order
+    uniq, inv = np.unique(key, return_inverse=True)
+    sp = ca.Sparsity.triplet(nrow, ncol, (uniq % nrow).tolist(), (uniq // nrow).tolist())
+    if len(uniq) == len(key):
+        perm = np.empty(len(key), dtype=np.int64)
+        perm[inv] = np.arange(len(key))
+        return ca.SX(sp, nz[perm.tolist()])
+    A = ca.DM(ca.Sparsity.triplet(len(uniq), len(key), inv.tolist(), list(range(len(key)))), 1.0)
+    return ca.SX(sp, ca.mtimes(A, nz))
 
 def row_scales(lay, sliders, mg: float, length: float) -> np.ndarray:
     """Scale of each dynamics row: force rows (base translation, sliders) m g, torque rows m g L."""
@@ -176,72 +267,101 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     eps = w[V.slice("eps")][0]
 
     inv_row = ca.DM(1.0 / row_scales(lay, dyn.sliders, sc.mg, sc.length))
-
-    g, lbg, ubg = [], [], []
-    groups: dict[str, list[int]] = {}
-
-    rows = [0]
-
-    def add(name, expr, lo, hi):
-        expr = ca.vec(expr)
-        n0 = rows[0]
-        rows[0] += int(expr.shape[0])
-        g.append(expr)
-        n = int(expr.shape[0])
-        lbg.append(np.broadcast_to(lo, (n,)).astype(float))
-        ubg.append(np.broadcast_to(hi, (n,)).astype(float))
-        groups.setdefault(name, []).extend(range(n0, n0 + n))
-
     backward = s.integrator in ("backward", "trapezoidal")
     midpoint = s.integrator == "midpoint"
     tau_dm = ca.DM(tau_max)
-    energy = 0
-    reg = 0
     D2 = ca.DM(dirs)  # K x 2
-    P_node = [dyn.contact_pos(Q[k, :].T) for k in range(N + 1)] if nc else []
+
+    # ---- one interval's rows, as a function of its own variables ---------------------------------
+    local = [("xa", 2 * nq), ("xb", 2 * nq), ("u", nj), ("fn", nc), ("beta", nc * K), ("gamma", nc), ("h", 1),
+             ("eps", 1)]
+    loc = ca.SX.sym("loc", sum(n for _, n in local))
+    lv, o = {}, 0
+    for name, n in local:
+        lv[name] = loc[o:o + n]
+        o += n
+    qk, vk = lv["xa"][:nq], lv["xa"][nq:]
+    qk1, vk1 = lv["xb"][:nq], lv["xb"][nq:]
+    rows_k, lo_k, hi_k, group_k = [], [], [], []
+
+    def add(name, expr, lo, hi):
+        expr = ca.vec(expr)
+        n = int(expr.shape[0])
+        rows_k.append(expr)
+        lo_k.append(np.broadcast_to(lo, (n,)).astype(float))
+        hi_k.append(np.broadcast_to(hi, (n,)).astype(float))
+        group_k.extend([name] * n)
+
+    qj, vj = (qk1, vk1) if backward else (qk, vk)
+    if midpoint:
+        qj, vj = 0.5 * (qk + qk1), 0.5 * (vk + vk1)
+    dt = lv["h"][0] * s.hm
+    eps_l = lv["eps"][0]
+    if s.integrator in ("trapezoidal", "midpoint"):
+        add("integration", qk1 - qk - dt * 0.5 * (vk + vk1), 0.0, 0.0)
+    else:
+        add("integration", qk1 - qk - dt * vj, 0.0, 0.0)
+    tau = tau_dm * lv["u"]
+    fn = lv["fn"]                                        # nc
+    beta = ca.reshape(lv["beta"], K, nc)                 # K x nc (column c = contact c)
+    ft = ca.mtimes(D2.T, beta)                           # 2 x nc tangential force (body weights)
+    if s.mode == "sagittal":
+        F = ca.vertcat(ft[0, :], ca.DM.zeros(1, nc), fn.T) * sc.mg
+    else:
+        F = ca.vertcat(ft, fn.T) * sc.mg
+    r = dyn.id_residual(qj, vj, (vk1 - vk) / dt, tau, F)
+    add("dynamics", inv_row * r, 0.0, 0.0)
+    # no joint and not the base's centre of mass below the ground; with the contacts above it too, no
+    # limb segment is
+    add("clearance", dyn.clearance_points(qk1)[2, :].T, 0.0, np.inf)
+    if nc:
+        P, P0 = dyn.contact_pos(qk1), dyn.contact_pos(qk)
+        # slip over the step, from the contact positions themselves (not J qd at a node), so a sticking
+        # foot really stays put between nodes
+        vel = (P - P0) / dt
+        z = P[2, :].T
+        add("height", z, 0.0, np.inf)
+        add("complementarity", z * fn - eps_l, -np.inf, 0.0)
+        cone = s.mu * fn - ca.sum1(beta).T
+        add("cone", cone, 0.0, np.inf)
+        gam = lv["gamma"]
+        add("complementarity", cone * gam - eps_l, -np.inf, 0.0)
+        vt = vel[0:2, :] if s.mode == "3d" else ca.vertcat(vel[0, :], ca.DM.zeros(1, nc))
+        slide = ca.repmat(gam.T, K, 1) + ca.mtimes(D2, vt)   # K x nc, each >= 0
+        add("slide", slide, 0.0, np.inf)
+        add("complementarity", beta * slide - eps_l, -np.inf, 0.0)
+    step = ca.vertcat(*rows_k)
+    n_k = int(step.shape[0])
+    lam_k = ca.SX.sym("lam", n_k)
+    interval = Interval(
+        rows=ca.Function("interval_rows", [loc], [step]),
+        jac=ca.Function("interval_jac", [loc], [ca.jacobian(step, loc)]),
+        hess=ca.Function("interval_hess", [loc, lam_k], [ca.triu(ca.hessian(ca.dot(lam_k, step), loc)[0])]),
+        index=_interval_index(V, N, nq, nj, nc, K))
+
+    g, lbg, ubg = [], [], []
+    groups: dict[str, list[int]] = {}
     for k in range(N):
-        j = k + 1 if backward else k
-        qk, qk1 = Q[k, :].T, Q[k + 1, :].T
-        vk, vk1 = QD[k, :].T, QD[k + 1, :].T
-        qj, vj = Q[j, :].T, QD[j, :].T
-        if midpoint:
-            qj, vj = 0.5 * (qk + qk1), 0.5 * (vk + vk1)
-        dt = H[k] * s.hm
-        if s.integrator in ("trapezoidal", "midpoint"):
-            add("integration", qk1 - qk - dt * 0.5 * (vk + vk1), 0.0, 0.0)
-        else:
-            add("integration", qk1 - qk - dt * vj, 0.0, 0.0)
-        tau = tau_dm * U[k, :].T
-        fn = FN[k, :].T                                    # nc
-        beta = ca.reshape(BETA[k, :].T, K, nc)             # K x nc (column c = contact c)
-        ft = ca.mtimes(D2.T, beta)                         # 2 x nc tangential force (body weights)
-        if s.mode == "sagittal":
-            F = ca.vertcat(ft[0, :], ca.DM.zeros(1, nc), fn.T) * sc.mg
-        else:
-            F = ca.vertcat(ft, fn.T) * sc.mg
-        r = dyn.id_residual(qj, vj, (vk1 - vk) / dt, tau, F)
-        add("dynamics", inv_row * r, 0.0, 0.0)
-        # no joint and not the base's centre of mass below the ground; with the contacts above it
-        # too, no limb segment is
-        add("clearance", dyn.clearance_points(qk1)[2, :].T, 0.0, np.inf)
-        if nc:
-            P = P_node[k + 1]
-            # slip over the step, from the contact positions themselves (not J qd at a node), so a
-            # sticking foot really stays put between nodes
-            vel = (P - P_node[k]) / dt
-            z = P[2, :].T
-            add("height", z, 0.0, np.inf)
-            add("complementarity", z * fn - eps, -np.inf, 0.0)
-            cone = s.mu * fn - ca.sum1(beta).T
-            add("cone", cone, 0.0, np.inf)
-            gam = GAM[k, :].T
-            add("complementarity", cone * gam - eps, -np.inf, 0.0)
-            vt = vel[0:2, :] if s.mode == "3d" else ca.vertcat(vel[0, :], ca.DM.zeros(1, nc))
-            slide = ca.repmat(gam.T, K, 1) + ca.mtimes(D2, vt)   # K x nc, each >= 0
-            add("slide", slide, 0.0, np.inf)
-            add("complementarity", beta * slide - eps, -np.inf, 0.0)
-        energy = energy + ca.sumsqr(tau) * dt
-        reg = reg + ca.sumsqr(U[k, :]) / N
+        g.append(interval.rows(w[interval.index[k].tolist()]))
+        lbg.extend(lo_k)
+        ubg.extend(hi_k)
+    for i, name in enumerate(group_k):
+        groups.setdefault(name, []).extend(range(i, N * n_k, n_k))
+    for name in groups:
+        groups[name].sort()
+    rows = [N * n_k]
+
+    def add(name, expr, lo, hi):   # rows outside the intervals (the cycle's periodicity)
+        expr = ca.vec(expr)
+        n = int(expr.shape[0])
+        g.append(expr)
+        lbg.append(np.broadcast_to(lo, (n,)).astype(float))
+        ubg.append(np.broadcast_to(hi, (n,)).astype(float))
+        groups.setdefault(name, []).extend(range(rows[0], rows[0] + n))
+        rows[0] += n
+
+    energy = sum(ca.sumsqr(tau_dm * U[k, :].T) * H[k] * s.hm for k in range(N))
+    reg = sum(ca.sumsqr(U[k, :]) for k in range(N)) / N
 
     iq = {n: i for i, n in enumerate(lay.q_names)}
     T = s.hm * ca.sum1(H)
@@ -304,4 +424,4 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     lbw, ubw = V.pack(lb), V.pack(ub)
     return NLP(settings=s, dyn=dyn, scales=sc, vars=V, w=w, f=f, g=ca.vertcat(*g),
                lbw=lbw, ubw=ubw, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), q_init=q_init, dirs=dirs,
-               energy_expr=energy, groups=groups)
+               energy_expr=energy, groups=groups, interval=interval, n_interval_rows=N * n_k)

@@ -332,3 +332,32 @@ def test_sagittal_mode_keeps_sliders_in_the_plane():
     foot2 = replace(foot, name="foot2", links=("foot2",))
     m = replace(m, bodies=m.bodies + (foot, foot2), joints=(leg, slide, side))
     assert m.sagittal_joint_names() == ("hip", "spring")
+
+
+@pytest.mark.parametrize("kw", [dict(), dict(task="cycle", integrator="midpoint", smooth_weight=0.1),
+                                dict(mode="3d", integrator="forward")])
+def test_assembled_derivatives_equal_casadi_ad(runner, kw):
+    """IPOPT gets Jacobian and Hessian assembled from one interval's; they must equal AD on the whole NLP."""
+    import casadi as ca
+
+    from planner.nlp import build_nlp
+
+    s = PlanSettings(nodes=8, **kw)
+    nlp = build_nlp(runner, get_dynamics(runner, s.mode), s)
+    f = nlp.f + 0.3 * nlp.energy_expr
+    d = nlp.derivatives(f)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-1, 1, nlp.vars.n)
+    x[nlp.vars.slice("h")] = 0.9
+    lam_g, lam_f = rng.normal(size=nlp.g.shape[0]), 0.7
+    lg, lf = ca.SX.sym("lg", nlp.g.shape[0]), ca.SX.sym("lf")
+    J_ad = ca.Function("j", [nlp.w], [ca.jacobian(nlp.g, nlp.w)])(x)
+    H_ad = ca.Function("h", [nlp.w, lf, lg], [ca.triu(ca.hessian(lf * f + ca.dot(lg, nlp.g), nlp.w)[0])])(x, lam_f, lam_g)
+    g, J = d["jac_g"](x, [])
+    H = d["hess_lag"](x, [], lam_f, lam_g)
+    _, grad = d["grad_f"](x, [])
+    assert np.allclose(np.array(ca.densify(J)), np.array(ca.densify(J_ad)), rtol=0, atol=1e-10)
+    scale = float(np.abs(np.array(ca.densify(H_ad))).max())
+    assert np.allclose(np.array(ca.densify(H)), np.array(ca.densify(H_ad)), rtol=0, atol=1e-12 * scale)
+    assert np.allclose(np.array(grad).ravel(), np.array(ca.Function("gf", [nlp.w], [ca.gradient(f, nlp.w)])(x)).ravel())
+    assert ca.densify(H).shape == (nlp.vars.n, nlp.vars.n) and np.allclose(np.tril(np.array(ca.densify(H)), -1), 0)
