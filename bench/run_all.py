@@ -13,7 +13,7 @@ import time
 BENCHES = [
     ("dynamics (issue 3)", ["bench.bench_dynamics"], ["bench.bench_dynamics", "--quick"]),
     ("servo streaming (issue 5)", ["bench.bench_servo"], ["bench.bench_servo"]),
-    ("Table 1 of the method (issue 7)", ["bench.table1"], ["bench.table1", "--only", "finger_runner"]),
+    ("Table 1 of the method (issue 7)", ["bench.table1"], ["bench.table1", "--only", "finger_runner", "--single"]),
     ("random morphologies (issue 7)", ["bench.sweep"], ["bench.sweep", "--count", "6"]),
 ]
 
