@@ -116,3 +116,34 @@ def test_cli_info_prints_the_summary(capsys, name):
     links = PAPER[name][0]
     assert f"DOF: 6 + {links - 1} = {links + 5} (3d); sagittal: 3 + {links - 1} = {links + 2}" in out
     assert f"{PAPER[name][1]} contacts" in out and err == ""
+
+
+def test_every_bundled_character_ships_in_the_wheel():
+    """pyproject lists each character folder as package data, so `pip install gaitforge` can load it."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert cfg["package-dir"]["gaitforge.characters"] == "characters"
+    for name in bundled_characters():
+        assert f"gaitforge.characters.{name}" in cfg["packages"], name
+        assert "*.urdf" in cfg["package-data"][f"gaitforge.characters.{name}"], name
+
+
+def test_an_installed_wheel_finds_its_characters(tmp_path, monkeypatch):
+    """Without a checkout beside urdf_io, the copy under gaitforge/characters is used."""
+    import urdf_io.character as ch
+
+    fake_pkg = tmp_path / "site" / "gaitforge" / "characters" / "finger_runner"
+    fake_pkg.mkdir(parents=True)
+    src = characters_dir() / "finger_runner"
+    for f in ("finger_runner.urdf", "finger_runner.toml"):
+        (fake_pkg / f).write_text((src / f).read_text())
+    monkeypatch.delenv("GAITFORGE_CHARACTERS", raising=False)
+    monkeypatch.setattr(ch, "__file__", str(tmp_path / "site" / "urdf_io" / "character.py"))
+    spec = importlib.util.spec_from_loader("gaitforge", loader=None, is_package=True)
+    spec.submodule_search_locations = [str(tmp_path / "site" / "gaitforge")]
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: spec if name == "gaitforge" else None)
+    assert ch.characters_dir() == tmp_path / "site" / "gaitforge" / "characters"
+    m = ch.load_character("finger_runner")
+    assert len(m.bodies) == 5 and Path(m.source).is_relative_to(tmp_path)

@@ -43,9 +43,21 @@ PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": f
 
 
 def characters_dir() -> Path:
-    """Where bundled characters live (``$GAITFORGE_CHARACTERS`` overrides)."""
+    """Where bundled characters live: ``$GAITFORGE_CHARACTERS`` if set, else ``characters/`` of a
+    checkout, else the copy an installed wheel carries as ``gaitforge/characters``."""
     env = os.environ.get("GAITFORGE_CHARACTERS")
-    return Path(env) if env else Path(__file__).resolve().parents[1] / "characters"
+    if env:
+        return Path(env)
+    checkout = Path(__file__).resolve().parents[1] / "characters"
+    if checkout.is_dir():
+        return checkout
+    import importlib.util
+
+    spec = importlib.util.find_spec("gaitforge")
+    for loc in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(loc) / "characters").is_dir():
+            return Path(loc) / "characters"
+    return checkout
 
 
 def bundled_characters() -> list[str]:
