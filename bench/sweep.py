@@ -120,14 +120,18 @@ def _verify(m, plan_dir: Path) -> dict:
 
     try:
         rep = verify(Trajectory.load(plan_dir / "trajectory.npz"), m, load_report(plan_dir / "trajectory.npz"))
+        loc = rep.local.summary()
         return {"verified": bool(rep.verifies), "verify_cause": ",".join(rep.failed),
-                "replay_distance_pct": 100 * rep.pd.distance_ratio}
+                "replay_distance_pct": 100 * rep.pd.distance_ratio, "locally_consistent": rep.locally_consistent,
+                "local_base_err_L": loc.get("base_error_per_L", {}).get("median", float("nan")),
+                "local_joint_err_rad": loc.get("joint_error", {}).get("median", float("nan"))}
     except Exception as e:  # report, never hide
         return {"verified": False, "verify_cause": f"replay error: {e}"}
 
 
 COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "converged", "iterations", "solve_s",
-           "verified", "replay_distance_pct", "verify_cause", "cause"]
+           "verified", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
+           "verify_cause", "cause"]
 
 
 def main(argv=None):
@@ -146,7 +150,10 @@ def main(argv=None):
     notes = f"Converged: {conv}/{len(rows)} = {conv / len(rows):.0%} (target 90%).\n"
     if ver:
         nv = sum(r["verified"] for r in ver)
-        notes += f"Verified in MuJoCo (of the converged): {nv}/{len(ver)}.\n"
+        nl = sum(bool(r.get("locally_consistent")) for r in ver)
+        notes += (f"Verified in MuJoCo (of the converged): {nv}/{len(ver)}.\n"
+                  f"Locally consistent in MuJoCo (residuals, and replays of 5 plan steps restarted from the plan's own states "
+                  f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator",

@@ -114,10 +114,20 @@ def format_verify(v) -> str:
                   "  other geoms on ground " + (", ".join(f"{b} (t = {t:.2f} s)" for b, t in rep.touched)
                                                 if rep.touched else "none"),
                   "  fell                " + (f"yes, at t = {rep.fell_at:.3f} s ({rep.fell_reason})" if rep.fell else "no")]
+    loc = v.local.summary()
+    if loc["segments"]:
+        b, j = loc["base_error_per_L"], loc["joint_error"]
+        lines += [f"MuJoCo local replays: {loc['segments']} of {loc['horizon_s']:g} s, each from the plan's own state "
+                  "(separates the plan's errors from the gait's open-loop instability):",
+                  f"  base error / L      median {b['median']:.3f}, 90% {b['p90']:.3f}, max {b['max']:.3f} "
+                  f"(the base moved {loc['base_moved_per_L']['median']:.3f} L per replay)",
+                  f"  joint error         median {j['median']:.3f}, 90% {j['p90']:.3f}, max {j['max']:.3f} rad"]
     lines.append("checks:")
     for c in v.checks:
         lines.append(f"  {'PASS' if c.ok else 'FAIL'} {c.name:<10} {c.detail}")
-    lines.append("verified" if v.verifies else "NOT verified: failed " + ", ".join(v.failed))
+    lines.append("verified" if v.verifies else "NOT verified: failed " + ", ".join(v.failed)
+                 + ("; locally consistent (the full replay drifts off an open-loop-unstable gait)"
+                    if v.locally_consistent else ""))
     return "\n".join(lines)
 
 

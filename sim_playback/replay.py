@@ -272,6 +272,27 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
                   limb, length)
 
 
+class _Controller:
+    """Planned torque of the current step plus (``pd``) joint PD on the planned joints, clipped to effort."""
+
+    def __init__(self, traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float):
+        nb, nj = traj.n_base, len(traj.tau_names)
+        self.traj = traj
+        self.jcols = np.array([nb + i for i in range(nj) if traj.joint_active[i]], dtype=int)
+        self.jq_adr, self.jv_adr = mm.qpos_idx[self.jcols], mm.dof_idx[self.jcols]
+        eff = traj.joint_effort_max[self.jcols - nb]
+        self.eff = np.where(np.isfinite(eff) & (eff > 0) & settings.clip_effort, eff, np.inf)
+        self.kp, self.kd = settings.gains(traj.mass, L) if settings.pd else (0.0, 0.0)
+        self.tau_plan = traj.tau[:, self.jcols - nb] * settings.torque_scale
+
+    def apply(self, data) -> None:
+        k, qr, qdr = _reference(self.traj, data.time)
+        u = (self.tau_plan[k] + self.kp * (qr[self.jcols] - data.qpos[self.jq_adr])
+             + self.kd * (qdr[self.jcols] - data.qvel[self.jv_adr]))
+        data.qfrc_applied[:] = 0.0
+        data.qfrc_applied[self.jv_adr] = np.clip(u, -self.eff, self.eff)
+
+
 def _reference(traj: Trajectory, t: float) -> tuple[int, np.ndarray, np.ndarray]:
     """Step index k with t_k <= t < t_k+1, q linear between nodes, and its slope (rad/s, m/s)."""
     k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
@@ -317,14 +338,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         raise ReplayModelError(f"MuJoCo body origins differ from the plan's by {err0:.3g} m at t = 0: "
                                "the trajectory does not belong to this character")
     nb, nj = traj.n_base, len(traj.tau_names)
-    jcols = np.array([nb + i for i in range(nj) if traj.joint_active[i]], dtype=int)
-    jq_adr, jv_adr = mm.qpos_idx[jcols], mm.dof_idx[jcols]
-    eff = traj.joint_effort_max[jcols - nb]
-    eff = np.where(np.isfinite(eff) & (eff > 0) & settings.clip_effort, eff, np.inf)
-    kp, kd = settings.gains(traj.mass, L)
-    if not settings.pd:
-        kp = kd = 0.0
-    tau_plan = traj.tau[:, jcols - nb] * settings.torque_scale
+    ctl = _Controller(traj, mm, settings, L)
+    jcols, jq_adr, kp, kd = ctl.jcols, ctl.jq_adr, ctl.kp, ctl.kd
     T = float(traj.t[-1])
     n_steps = int(math.ceil(T / settings.dt - 1e-9))
     every = max(1, int(round(1.0 / (settings.sample_rate * settings.dt))))
@@ -357,10 +372,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
 
     record()
     for step in range(n_steps):
-        k, qr, qdr = _reference(traj, data.time)
-        u = tau_plan[k] + kp * (qr[jcols] - data.qpos[jq_adr]) + kd * (qdr[jcols] - data.qvel[jv_adr])
-        data.qfrc_applied[:] = 0.0
-        data.qfrc_applied[jv_adr] = np.clip(u, -eff, eff)
+        ctl.apply(data)
         mujoco.mj_step(model, data)
         for i in range(data.ncon):
             con = data.contact[i]
@@ -394,6 +406,85 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         fell_reason=fell_reason, wall_s=time.perf_counter() - t_wall)
 
 
+LOCAL_STEPS = 5            # each local replay lasts this many of the plan's own steps
+LOCAL_BASE_TOL = 0.05      # median base-origin error at the end of a local replay, / L
+LOCAL_JOINT_TOL = 0.03     # rad: median of each local replay's largest joint error
+
+
+@dataclass(frozen=True, eq=False)
+class LocalReport:
+    """Short replays, each restarted from the plan's own state: does physics follow the plan locally?
+
+    A running gait is open-loop unstable, so one long replay drifts off any plan, however exact; these
+    segments separate that from the plan's own errors. Per segment (arrays of S): the base origin's
+    distance from the plan after ``horizon`` s (/ L), its orientation error (rad) and the largest joint
+    error (rad, or m for sliders) along the way.
+    """
+
+    horizon: float
+    start: np.ndarray
+    base_error: np.ndarray
+    angle_error: np.ndarray
+    joint_error: np.ndarray
+    base_moved: np.ndarray             # how far the plan's base moved in each segment, / L
+
+    @property
+    def ok(self) -> bool:
+        return bool(len(self.start) and np.median(self.base_error) <= LOCAL_BASE_TOL
+                    and np.median(self.joint_error) <= LOCAL_JOINT_TOL)
+
+    def summary(self) -> dict:
+        def stats(a):
+            return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)), "max": float(a.max())} \
+                if len(a) else {}
+        return {"horizon_s": self.horizon, "segments": int(len(self.start)), "base_error_per_L": stats(self.base_error),
+                "angle_error_rad": stats(self.angle_error), "joint_error": stats(self.joint_error),
+                "base_moved_per_L": stats(self.base_moved), "ok": self.ok}
+
+
+def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
+                 length: float | None = None, horizon: float | None = None, every: int = 5) -> LocalReport:
+    """Replays of ``horizon`` s (default: ``LOCAL_STEPS`` of the plan's median step, at most half the plan)
+    started from the planned state at every ``every``-th node."""
+    mujoco = _mujoco()
+    L = length if length is not None else length_scale(traj)
+    mm = build_model(morph, traj, settings, L)
+    model, data = mm.model, mujoco.MjData(mm.model)
+    ctl = _Controller(traj, mm, settings, L)
+    act = mm.qpos_idx >= 0
+    root = int(mm.body_ids[0])
+    if horizon is None:
+        horizon = min(LOCAL_STEPS * float(np.median(np.diff(traj.t))), 0.5 * float(traj.t[-1]))
+    n = max(1, int(round(horizon / settings.dt)))
+    rows = []
+    for k in range(0, traj.n_intervals, max(1, every)):
+        t0 = float(traj.t[k])
+        if t0 + horizon > traj.t[-1] + 1e-9:
+            break
+        mujoco.mj_resetData(model, data)
+        data.qpos[mm.qpos_idx[act]] = traj.q[k][act]
+        data.qvel[mm.dof_idx[act]] = traj.qd[k][act]
+        data.time = t0
+        mujoco.mj_forward(model, data)
+        e_joint = 0.0
+        for _ in range(n):
+            ctl.apply(data)
+            mujoco.mj_step(model, data)
+            _, qr, _ = _reference(traj, data.time)
+            if len(ctl.jcols):
+                e_joint = max(e_joint, float(np.abs(data.qpos[ctl.jq_adr] - qr[ctl.jcols]).max()))
+        if not np.all(np.isfinite(data.qpos)):
+            rows.append((t0, np.inf, np.inf, np.inf, 0.0))
+            continue
+        pb = np.array([np.interp(data.time, traj.t, traj.base_pos[:, i]) for i in range(3)])
+        _, quat = _plan_base(traj, data.time)
+        rows.append((t0, float(np.linalg.norm(data.xpos[root] - pb)) / L, _angle_between(quat, data.xquat[root]),
+                     e_joint, float(np.linalg.norm(pb - traj.base_pos[k])) / L))
+    a = np.array(rows, dtype=float).reshape(-1, 5)
+    return LocalReport(horizon=horizon, start=a[:, 0], base_error=a[:, 1], angle_error=a[:, 2],
+                       joint_error=a[:, 3], base_moved=a[:, 4])
+
+
 @dataclass(frozen=True, eq=False)
 class Check:
     """One pass/fail line of a verification."""
@@ -411,11 +502,17 @@ class VerifyReport:
     residuals_within: dict             # name -> bool, for the names that have a tolerance
     pd: ReplayReport
     open_loop: ReplayReport
+    local: LocalReport
     checks: tuple[Check, ...]
 
     @property
     def verifies(self) -> bool:
         return all(c.ok for c in self.checks)
+
+    @property
+    def locally_consistent(self) -> bool:
+        """Residuals within tolerance and physics follows the plan over short restarted replays."""
+        return all(c.ok for c in self.checks if c.name in ("residuals", "local"))
 
     @property
     def failed(self) -> tuple[str, ...]:
@@ -426,7 +523,8 @@ class VerifyReport:
         return _strict({"verifies": self.verifies, "failed": list(self.failed),
                 "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in self.checks],
                 "residuals": self.residuals, "residuals_within_tolerance": self.residuals_within,
-                "replay_pd": self.pd.summary(), "replay_open_loop": self.open_loop.summary()})
+                "locally_consistent": self.locally_consistent, "replay_pd": self.pd.summary(),
+                "replay_open_loop": self.open_loop.summary(), "replay_local": self.local.summary()})
 
 
 def _strict(o):
@@ -469,6 +567,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     within = res.within_tolerance()
     pd = replay(traj, morph, replace(s, pd=True), length=L)
     ol = replay(traj, morph, replace(s, pd=False), length=L)
+    loc = replay_local(traj, morph, replace(s, pd=True), length=L)
     bad = [k for k, ok in within.items() if not ok]
     checks = [
         Check("residuals", not bad, "all within tolerance" if not bad else
@@ -476,5 +575,15 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("distance", pd.reaches, f"PD replay covered {pd.distance:.3f} m of {pd.planned_distance:.3f} m "
               f"({100 * pd.distance_ratio:.1f}%, needs {100 * VERIFY_DISTANCE_FRACTION:.0f}%)"),
         Check("fall", not pd.fell, "no fall" if not pd.fell else f"fell at t = {pd.fell_at:.3f} s: {pd.fell_reason}"),
+        Check("local", loc.ok, _local_detail(loc)),
     ]
-    return VerifyReport(residuals=res.to_dict(), residuals_within=within, pd=pd, open_loop=ol, checks=tuple(checks))
+    return VerifyReport(residuals=res.to_dict(), residuals_within=within, pd=pd, open_loop=ol, local=loc,
+                        checks=tuple(checks))
+
+
+def _local_detail(loc: LocalReport) -> str:
+    if not len(loc.start):
+        return f"plan shorter than one {loc.horizon} s local replay"
+    return (f"{len(loc.start)} replays of {loc.horizon:.3g} s ({LOCAL_STEPS} plan steps) from the plan's own states: median base error "
+            f"{np.median(loc.base_error):.3f} L (needs <= {LOCAL_BASE_TOL}), median joint error "
+            f"{np.median(loc.joint_error):.3f} rad (needs <= {LOCAL_JOINT_TOL}); worst {loc.base_error.max():.3f} L")

@@ -145,6 +145,9 @@ def test_verify_passes_on_a_converged_plan(plan_dir, tmp_path, capsys):
     assert v["verifies"] and pd["distance_ratio"] >= 0.9 and not pd["fell"]
     assert pd["max_joint_error_rad"] < 0.1
     assert v["replay_open_loop"]["control"] == "open-loop"
+    loc = v["replay_local"]
+    assert loc["ok"] and v["locally_consistent"] and loc["segments"] >= 4
+    assert loc["base_error_per_L"]["median"] <= 0.05 and loc["joint_error"]["median"] <= 0.03
 
 
 @pytest.mark.mujoco
@@ -158,6 +161,8 @@ def test_verify_fails_when_torques_are_scaled_to_30_percent(weak_dir, tmp_path, 
     # the replay itself fails (not only the residuals, which a 30% torque plan also breaks)
     assert "distance" in v["failed"] and "residuals" in v["failed"]
     assert v["replay_pd"]["distance_ratio"] < 0.9
+    # short replays from the plan's own states catch the wrong torques too
+    assert "local" in v["failed"] and not v["locally_consistent"]
 
 
 @pytest.mark.mujoco
