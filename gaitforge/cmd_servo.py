@@ -1,6 +1,7 @@
 """Sub-commands ``schedule``, ``play`` and ``mockbus`` (servo playback)."""
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -72,6 +73,10 @@ def cmd_play(args) -> int:
     from hw_export.stream import dry_run
     from planner.schedule import Schedule
 
+    if args.ramp is not None and not (math.isfinite(args.ramp) and 0 <= args.ramp <= 600):
+        print(f"gaitforge play: error: --ramp {args.ramp!r}: must be a number of seconds from 0 to 600",
+              file=sys.stderr)
+        return exitcodes.BAD_INPUT
     smap = load_servo_map(args.servos)
     sched = Schedule.read_csv(args.schedule)
     if args.dry_run:
@@ -81,9 +86,10 @@ def cmd_play(args) -> int:
     # boundary, then takes the safe stop: torque off, log kept. A second Ctrl-C interrupts at once.
     stop = threading.Event()
 
-    def request_stop(*_):
+    def request_stop(signum, _frame):
         if stop.is_set():
             raise KeyboardInterrupt
+        stop.reason = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
         stop.set()
 
     in_main = threading.current_thread() is threading.main_thread()
@@ -126,6 +132,9 @@ def cmd_mockbus(args) -> int:
     from hw_export.servomap import load_servo_map
 
     smap = load_servo_map(args.servos)
+    if not (math.isfinite(args.tau) and args.tau > 0):
+        print(f"gaitforge mockbus: error: --tau {args.tau!r}: must be a positive number of seconds", file=sys.stderr)
+        return exitcodes.BAD_INPUT
     stop = threading.Event()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:

@@ -6,7 +6,9 @@
   the frame.
 - :class:`HardwareFault` and subclasses: the bus failed during playback; the player has already
   disabled torque (or entered the configured safe state) and kept the log. Names the servo and fault.
-- :class:`PlaybackInterrupted`: Ctrl-C during playback, after the same safe stop.
+- :class:`PlaybackAborted` (a HardwareFault): any other error during playback (the log's disk full,
+  say), after the same safe stop.
+- :class:`PlaybackInterrupted`: Ctrl-C or SIGTERM during playback, after the same safe stop.
 """
 from __future__ import annotations
 
@@ -72,6 +74,13 @@ class ServoErrorStatus(HardwareFault):
 
 class PortFault(HardwareFault):
     fault = "serial port closed or failing"
+
+
+class PlaybackAborted(HardwareFault):
+    """Playback hit an error that is not the bus's (a log that cannot be written, a bug); the player
+    took the same safe stop as for a fault. ``cause`` is the original exception."""
+
+    fault = "playback aborted"
 
 
 class PlaybackInterrupted(HwExportError):

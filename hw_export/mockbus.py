@@ -325,6 +325,8 @@ class MockBus:
         ids = [i for i, _ in pairs]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate servo ids in {ids}")
+        if not (math.isfinite(tau_s) and tau_s > 0):
+            raise ValueError(f"position time constant tau_s {tau_s!r} s: must be a positive number")
         now = time.monotonic()
         self.baudrate = int(baudrate)
         self.pace = pace
@@ -345,8 +347,15 @@ class MockBus:
 
     @classmethod
     def from_servo_map(cls, smap, **kw) -> "MockBus":
+        from hw_export.errors import ServoMapError
+
         kw.setdefault("baudrate", smap.baudrate)
-        return cls({s.id: s.model for s in smap.servos}, **kw)
+        ids = [s.id for s in smap.servos]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            joints = [s.joint for s in smap.servos if s.id == dup[0]]
+            raise ServoMapError(f"{smap.source}: id {dup[0]} is given to {' and '.join(joints)}; ids must be unique")
+        return cls([(s.id, s.model) for s in smap.servos], **kw)
 
     # lifecycle -----------------------------------------------------------------------------------
     def start(self) -> "MockBus":

@@ -246,6 +246,14 @@ class SdkBus:
             ok = self.write_no_reply(dxl_id, ADDR_TORQUE_ENABLE, 1, 0) or ok
             if ok:
                 sent.append(dxl_id)
+        # the servos still answer those writes (status return level 2): let the replies arrive, then
+        # drop them, or the read-back below would parse a stale WRITE status as the register value
+        reply_bytes = 11 * 2 * len(sent)
+        time.sleep(max(0.005, 2.0 * reply_bytes * 10 / max(self.baudrate, 1)) + min(self.port.latency_ms, 100.0) / 1e3)
+        try:
+            self.port.clearPort()
+        except PORT_ERRORS:
+            self.port.is_using = False
         confirmed = []
         for dxl_id in sent:
             try:

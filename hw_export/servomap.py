@@ -102,7 +102,8 @@ def load_servo_map(path: str | Path) -> ServoMap:
     return parse_servo_map(data, source=str(path))
 
 
-def _num(data, key, where, *, default=None, positive=False, nonneg=False, integer=False):
+def _num(data, key, where, *, default=None, positive=False, nonneg=False, integer=False, maximum=None,
+         minimum=None):
     if key not in data:
         if default is None:
             raise ServoMapError(f"{where}: '{key}' is required")
@@ -116,6 +117,10 @@ def _num(data, key, where, *, default=None, positive=False, nonneg=False, intege
         raise ServoMapError(f"{where}: '{key}' must be > 0, got {v!r}")
     if nonneg and v < 0:
         raise ServoMapError(f"{where}: '{key}' must be >= 0, got {v!r}")
+    if maximum is not None and v > maximum:
+        raise ServoMapError(f"{where}: '{key}' must be at most {maximum}, got {v!r}")
+    if minimum is not None and v < minimum:
+        raise ServoMapError(f"{where}: '{key}' must be at least {minimum}, got {v!r}")
     return v
 
 
@@ -133,20 +138,20 @@ def parse_servo_map(data: dict, source: str = "servos.toml") -> ServoMap:
                             f"({', '.join(map(str, SDK_BAUDRATES))})")
     rate = data.get("rate_hz")
     if rate is not None:
-        rate = float(_num(data, "rate_hz", source, positive=True))
+        rate = float(_num(data, "rate_hz", source, positive=True, maximum=2000))
     mode = data.get("mode", "position")
     if mode not in MODES:
         raise ServoMapError(f"{source}: 'mode' must be one of {', '.join(MODES)}, got {mode!r}")
-    ramp = float(_num(data, "ramp_s", source, default=2.0, nonneg=True))
-    fb = float(_num(data, "feedback_hz", source, default=50.0, positive=True))
+    ramp = float(_num(data, "ramp_s", source, default=2.0, nonneg=True, maximum=600))
+    fb = float(_num(data, "feedback_hz", source, default=50.0, positive=True, maximum=2000))
     at_end = data.get("at_end", "disable")
     if at_end not in AT_END:
         raise ServoMapError(f"{source}: 'at_end' must be one of {', '.join(AT_END)}, got {at_end!r}")
     ignore = data.get("ignore", [])
     if not isinstance(ignore, list) or not all(isinstance(j, str) for j in ignore):
         raise ServoMapError(f"{source}: 'ignore' must be a list of joint names, got {ignore!r}")
-    latency = float(_num(data, "latency_ms", source, default=16.0, nonneg=True))
-    retries = int(_num(data, "retries", source, default=2, nonneg=True, integer=True))
+    latency = float(_num(data, "latency_ms", source, default=16.0, nonneg=True, maximum=1000))
+    retries = int(_num(data, "retries", source, default=2, nonneg=True, integer=True, maximum=100))
     watchdog = int(_num(data, "watchdog_ms", source, default=0, nonneg=True, integer=True))
     if watchdog % 20 or watchdog > 127 * 20:
         raise ServoMapError(f"{source}: 'watchdog_ms' must be a multiple of 20 ms up to 2540, got {watchdog}")
@@ -166,11 +171,13 @@ def parse_servo_map(data: dict, source: str = "servos.toml") -> ServoMap:
             raise ServoMapError(f"{where}.id: must be 0..252, got {sid}")
         if "model" not in s:
             raise ServoMapError(f"{where}: 'model' is required")
+        if not isinstance(s["model"], str):
+            raise ServoMapError(f"{where}.model: must be a model name such as \"XM430-W350\", got {s['model']!r}")
         try:
             model = get_model(s["model"])
         except UnknownModelError as e:
             raise UnknownModelError(f"{where}.model: {e}") from None
-        offset = float(_num(s, "offset_deg", where, default=0.0))
+        offset = float(_num(s, "offset_deg", where, default=0.0, minimum=-720, maximum=720))
         direction = s.get("direction", 1)
         if direction not in (1, -1) or isinstance(direction, bool):
             raise ServoMapError(f"{where}.direction: must be +1 or -1, got {direction!r}")

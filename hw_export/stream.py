@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 
-from hw_export.errors import HardwareFault, PlaybackInterrupted, PortFault, PreflightError
+from hw_export.errors import HardwareFault, PlaybackAborted, PlaybackInterrupted, PortFault, PreflightError
 from hw_export.models import MODE_CURRENT, MODE_CURRENT_POSITION, MODE_POSITION
 from hw_export.preflight import FEEDBACK_ADDR, FEEDBACK_SIZE, PlaybackPlan, check_bus, plan_playback
 from hw_export.sdkbus import SdkBus
@@ -81,7 +81,14 @@ class PlaySummary:
     realtime: bool = False
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        return asdict(self) | {"behind_schedule": self.behind_schedule}
+
+    @property
+    def behind_schedule(self) -> bool:
+        """The motion ran slow: a frame went out more than two periods late, or the rate fell 2% short."""
+        period_ms = 1e3 / self.rate_hz if self.rate_hz > 0 else 0.0
+        return bool(self.frames_sent > 1 and (self.lateness_max_ms > 2 * period_ms
+                                              or self.achieved_rate_hz < 0.98 * self.rate_hz))
 
     def text(self) -> str:
         lines = [
@@ -100,6 +107,10 @@ class PlaySummary:
         lines.append(f"end: {'torque held' if self.at_end == 'hold' else 'torque disabled'}"
                      + ("; streamed under SCHED_FIFO" if self.realtime else "")
                      + (f"; log: {self.log_path}" if self.log_path else ""))
+        if self.behind_schedule:
+            lines.append(f"WARNING: playback fell behind the schedule (latest frame {self.lateness_max_ms:.1f} ms late, "
+                         f"{self.achieved_rate_hz:.2f} of {self.rate_hz:.6g} Hz): the servos moved slower than "
+                         "planned; check the bus load (dry run), the baud rate and the adapter's latency timer")
         if self.fault:
             lines.append(f"fault: {self.fault}")
         return "\n".join(lines)
@@ -258,6 +269,8 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         raise PreflightError(f"no serial port: set 'port' in {smap.source} or pass --port")
     log_path = Path(log_path) if log_path is not None else default_log_path()
     ramp_s = smap.ramp_s if ramp_s is None else float(ramp_s)
+    if not (math.isfinite(ramp_s) and 0.0 <= ramp_s <= 600.0):
+        raise PreflightError(f"ramp time {ramp_s!r} s: must be a number from 0 to 600")
     ids = plan.ids
     bus = SdkBus(port_name, smap.baudrate, latency_ms=smap.latency_ms, retries=smap.retries,
                  names={s.id: s.joint for s in plan.servos})
@@ -297,11 +310,23 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
     except KeyboardInterrupt:
         where = _where(state, schedule)
         sent = _safe_stop(bus, ids, reopen=not bus.is_open)
-        err = PlaybackInterrupted(f"interrupted (Ctrl-C) {where}; {_stop_text(sent, ids)}; log kept: "
+        why = getattr(state.get("stop"), "reason", None) or "Ctrl-C"
+        err = PlaybackInterrupted(f"interrupted ({why}) {where}; {_stop_text(sent, ids)}; log kept: "
                                   f"{log_path if log is not None else None}", frame=state["frame"],
                                   log_path=str(log_path) if log is not None else None)
         _partial_summary(plan, smap, state, bus, log, str(err))
         raise err from None
+    except Exception as e:   # anything else (the log's disk full, a bug): the same safe stop, never torque left on
+        where = _where(state, schedule)
+        sent = _safe_stop(bus, ids, reopen=not bus.is_open)
+        err = PlaybackAborted(f"playback aborted {where} by {type(e).__name__}: {e}; {_stop_text(sent, ids)}; "
+                              f"log kept: {log_path if log is not None else None}", frame=state["frame"],
+                              log_path=str(log_path) if log is not None else None)
+        try:
+            _partial_summary(plan, smap, state, bus, log, str(err))
+        except Exception:
+            pass
+        raise err from e
     finally:
         if log is not None:
             log.close()

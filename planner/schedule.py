@@ -107,16 +107,28 @@ class Schedule:
         return np.hstack(cols)
 
     def write_csv(self, path: str | Path) -> Path:
-        """Write atomically (``.part`` then rename); returns the path."""
+        """Write atomically (``.part`` then rename) to a regular file, through a symlink to its target;
+        a device or pipe (``/dev/stdout``) is written in place, never replaced. Returns the path."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".part")
+        target = path.resolve() if path.is_symlink() else path
         data = self.as_array()
-        with open(tmp, "w", newline="") as fh:
+
+        def dump(fh):
             fh.write(",".join(self.header()) + "\n")
             for row in data:
                 fh.write(",".join(repr(float(v)) for v in row) + "\n")
-        tmp.replace(path)
+
+        if target.exists() and not target.is_file():
+            if target.is_dir():
+                raise ScheduleFileError(f"{path}: is a folder, not a file")
+            with open(target, "w", newline="") as fh:
+                dump(fh)
+            return path
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".part")
+        with open(tmp, "w", newline="") as fh:
+            dump(fh)
+        tmp.replace(target)
         return path
 
     @classmethod
@@ -196,6 +208,9 @@ def zero_order_hold(t_nodes: np.ndarray, tau: np.ndarray, t: np.ndarray) -> np.n
     return tau[i]
 
 
+MAX_FRAMES = 2_000_000   # 33 min at 1 kHz; keeps a mistyped --rate or --loops from exhausting memory
+
+
 def from_trajectory(traj: Trajectory, rate_hz: float = DEFAULT_RATE_HZ, loops: int = 1) -> Schedule:
     """Resample ``traj``'s joints at ``rate_hz`` (see the module docstring for the method)."""
     if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
@@ -209,6 +224,10 @@ def from_trajectory(traj: Trajectory, rate_hz: float = DEFAULT_RATE_HZ, loops: i
     period = float(t_nodes[-1])
     total = period * loops
     dt = 1.0 / float(rate_hz)
+    frames = total * float(rate_hz)
+    if not math.isfinite(frames) or frames > MAX_FRAMES:
+        raise ScheduleError(f"a {total:.4g} s schedule at {rate_hz:g} Hz would have {frames:.3g} frames; at most "
+                            f"{MAX_FRAMES:,} (lower the rate or the loops)")
     n = int(math.floor(total / dt + 1e-9)) + 1
     if n < 2:
         raise ScheduleError(f"a {total:.4g} s plan at {rate_hz:g} Hz gives fewer than 2 frames")

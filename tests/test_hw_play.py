@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from hw_export.errors import (CorruptPacket, PlaybackInterrupted, PortFault, PreflightError, ServoErrorStatus,
+from hw_export.errors import (CorruptPacket, HardwareFault, PlaybackInterrupted, PortFault, PreflightError, ServoErrorStatus,
                               ServoNotResponding)
 from hw_export.mockbus import MockBus
 from hw_export.stream import dry_run, play
@@ -134,6 +134,47 @@ def test_keyboard_interrupt_ends_safely(fast_sdk, tmp_path):
     err, rows = _fault_run(tmp_path, _at(25, ctrl_c))
     assert isinstance(err, PlaybackInterrupted) and err.frame == 25
     assert "interrupted" in str(err) and "torque disabled" in str(err) and int(rows[-1][0]) == 25
+
+
+@pytest.mark.timeout(30)
+def test_any_other_error_mid_play_still_turns_torque_off(fast_sdk, tmp_path):
+    """Not a bus fault (say the log's disk fills up): the same safe stop, never torque left on."""
+    from hw_export.errors import PlaybackAborted
+
+    def disk_full(bus, mb):
+        raise OSError(28, "No space left on device")
+    err, rows = _fault_run(tmp_path, _at(22, disk_full))
+    assert isinstance(err, PlaybackAborted) and isinstance(err, HardwareFault)
+    assert "No space left on device" in str(err) and "torque disabled on ids 1, 2, 3" in str(err)
+
+
+@pytest.mark.timeout(30)
+def test_safe_stop_confirms_torque_off_on_a_healthy_bus(fast_sdk, tmp_path):
+    """The torque-off writes are answered; those replies must not be read back as the register."""
+    def ctrl_c(bus, mb):
+        raise KeyboardInterrupt
+    err, _ = _fault_run(tmp_path, _at(25, ctrl_c), n=4)
+    assert "torque disabled on ids 1, 2, 3, 4" in str(err)
+    assert "not confirmed" not in str(err), str(err)
+
+
+def test_bad_ramp_is_refused_before_the_port(tmp_path):
+    j = J12[:2]
+    with pytest.raises(PreflightError, match="ramp"):
+        play(sine_schedule(j), servo_map(j), port=str(tmp_path / "nope"), ramp_s=float("nan"))
+
+
+def test_falling_behind_is_flagged():
+    from dataclasses import fields
+
+    from hw_export.stream import PlaySummary
+
+    base = {f.name: 0.0 for f in fields(PlaySummary) if f.default is f.default_factory is __import__("dataclasses").MISSING}
+    base.update(frames=100, frames_sent=100, ramp_frames=0, feedback_reads=0, retries=0, rate_hz=100.0)
+    on_time = PlaySummary(**(base | {"achieved_rate_hz": 100.0, "lateness_max_ms": 3.0}))
+    late = PlaySummary(**(base | {"achieved_rate_hz": 50.4, "lateness_max_ms": 1595.0}))
+    assert not on_time.behind_schedule and "WARNING" not in on_time.text()
+    assert late.behind_schedule and "fell behind" in late.text() and late.to_dict()["behind_schedule"]
 
 
 @pytest.mark.timeout(30)
