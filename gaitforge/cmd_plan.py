@@ -44,7 +44,7 @@ def register(sub) -> None:
     p.add_argument("--energy", action="store_true", help="second stage: minimise sum tau^2 h at the stage-1 eps")
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
-    p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-8)")
+    p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
     p.add_argument("--max-iter", type=int, default=3000)
     p.add_argument("--max-time", type=float, help="stop after this many seconds, saving the iterate")
     p.add_argument("--servos", type=Path, help="servos.toml: plan within those servos' torque (80%% of stall) "
@@ -77,19 +77,40 @@ SPEED_DERATE = 0.9     # and of its no-load speed (resampling between nodes need
 
 
 def apply_servo_limits(m, servo_map):
-    """The Morphology with each servo-driven joint's effort and velocity limits capped by its servo."""
+    """The Morphology with each servo-driven joint's effort, velocity and (position modes) angle range
+    capped by its servo: 80% of stall torque, 90% of no-load speed, the angles its 0..4095 pulses reach
+    through offset_deg and direction, and limits_rad. A prismatic joint cannot take a rotary servo."""
     from dataclasses import replace
 
     by_joint = {s.joint: s for s in servo_map.servos}
     unknown = sorted(set(by_joint) - set(m.joint_names))
     if unknown:
         raise PlannerInputError(f"{servo_map.source}: servos for joints that {m.name} does not have: {', '.join(unknown)}")
+    from hw_export.units import ticks_to_rad
+
     joints = []
+    q0 = dict(zip(m.joint_names, m.q0_joints()))
     for j in m.joints:
         s = by_joint.get(j.name)
         if s is not None:
+            if j.type == "prismatic":
+                raise PlannerInputError(f"{servo_map.source}: servos.{j.name}: {j.name} is a prismatic (sliding) "
+                                        f"joint; a {s.model.name} is a rotary servo and cannot drive it")
+            lo, hi = j.lower, j.upper
+            if servo_map.mode == "position":   # the servo's 0..4095 pulses, through offset and direction
+                a, b = sorted((ticks_to_rad(s.model.position_min, s.offset_deg, s.direction),
+                               ticks_to_rad(s.model.position_max, s.offset_deg, s.direction)))
+                lo, hi = max(lo, a), min(hi, b)
+            if s.limits_rad is not None:
+                lo, hi = max(lo, s.limits_rad[0]), min(hi, s.limits_rad[1])
+            if not lo < hi:
+                raise PlannerInputError(f"{servo_map.source}: servos.{j.name}: the servo's range and the joint's "
+                                        f"limits [{j.lower:g}, {j.upper:g}] rad do not overlap (check offset_deg)")
+            if not lo <= q0[j.name] <= hi:
+                raise PlannerInputError(f"{servo_map.source}: servos.{j.name}: the start angle {q0[j.name]:+.3f} rad is "
+                                        f"outside what the servo reaches, [{lo:+.3f}, {hi:+.3f}] rad (check offset_deg)")
             j = replace(j, effort=min(j.effort, TORQUE_DERATE * s.model.stall_torque_nm),
-                        velocity=min(j.velocity, SPEED_DERATE * s.model.max_velocity_rad_s))
+                        velocity=min(j.velocity, SPEED_DERATE * s.model.max_velocity_rad_s), lower=lo, upper=hi)
         joints.append(j)
     return replace(m, joints=tuple(joints))
 

@@ -57,7 +57,14 @@ def cmd_schedule(args) -> int:
     from planner.schedule import from_trajectory
     from planner.trajectory import Trajectory
 
+    from planner.trajectory import load_report
+
     traj = Trajectory.load(args.trajectory)
+    report = load_report(args.trajectory)
+    if report and not report.get("converged", False):
+        print(f"gaitforge schedule: warning: {args.trajectory} is a plan that did not converge "
+              f"({report.get('status', 'unknown status')}); its motion may not be physically possible",
+              file=sys.stderr)
     sched = from_trajectory(traj, rate_hz=args.rate, loops=args.loops)
     out = Path(args.out) if args.out else Path(args.trajectory).with_name("schedule.csv")
     sched.write_csv(out)

@@ -102,9 +102,10 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
 
 
 def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
-    """The default guess plus a leg swing: each contact's chain of joints oscillates, legs on the
-    left/right and fore/hind halves half a period apart (bipeds alternate, quadrupeds trot,
-    hexapods tripod), at a stride frequency of 0.3 sqrt(g / L). Starts from rest in a reach task."""
+    """The default guess plus a leg swing: each leg's chain of joints oscillates at a stride frequency
+    of 0.3 sqrt(g / L); legs alternate along each side from front to back and the sides are half a
+    period apart (bipeds alternate, quadrupeds trot, hexapods tripod). Joints whose axis points along
+    -y swing with the opposite sign, so mirrored legs move alike. Starts from rest in a reach task."""
     g = default_guess(nlp)
     s, lay, dyn = nlp.settings, nlp.dyn.layout, nlp.dyn
     N = s.nodes
@@ -113,20 +114,41 @@ def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
     ramp = np.clip(t / 0.3, 0.0, 1.0) if s.task == "reach" else np.ones_like(t)
     dramp = np.where((t < 0.3) & (s.task == "reach"), 1 / 0.3, 0.0)
     P0 = np.array(dyn.contact_pos(nlp.q_init))
-    base_x = nlp.q_init[lay.q_names.index("base_x")]
     joint_of_child = {j.child: j for j in m.joints}
+    axes = m.joint_axes_world()
     lb, ub = nlp.vars.view(nlp.lbw, "q")[1], nlp.vars.view(nlp.ubw, "q")[1]
+    # legs = contacts grouped by the chain of joints that carries them (a foot with heel and toe
+    # contacts is one leg)
+    legs: dict[tuple, list[int]] = {}
     for c, contact in enumerate(m.contacts):
         chain, body = [], contact.body
         while body in joint_of_child:
             j = joint_of_child[body]
             if j.name in lay.joint_names:
-                chain.append(lay.n_base + lay.joint_names.index(j.name))
+                chain.append(j.name)
             body = j.parent
-        chain.reverse()  # proximal first
-        phase = np.pi * (int(P0[1, c] < -1e-9) + int(P0[0, c] < base_x - 1e-9))
-        for depth, i in enumerate(chain):
-            amp = 0.35 if depth == 0 else 0.25
+        if chain:
+            legs.setdefault(tuple(reversed(chain)), []).append(c)   # proximal first
+    # phases: legs alternate along each side from front to back, and the two sides are half a period
+    # apart (biped: alternate; quadruped: trot; hexapod: tripod); legs within 5% L in x share a rank
+    tol = 0.05 * nlp.scales.length
+    phase_of = {}
+    for side in (False, True):
+        members = sorted((k for k, cs in legs.items() if (P0[1, cs].mean() < -tol) == side),
+                         key=lambda k: -P0[0, legs[k]].mean())
+        rank, last_x = 0, None
+        for k in members:
+            x = P0[0, legs[k]].mean()
+            if last_x is not None and last_x - x > tol:
+                rank += 1
+            last_x = x
+            phase_of[k] = np.pi * ((int(side) + rank) % 2)
+    for chain, phase in phase_of.items():
+        for depth, name in enumerate(chain):
+            i = lay.n_base + lay.joint_names.index(name)
+            # a joint whose axis points along -y (a mirrored leg) swings the other way for the same angle
+            sign = -1.0 if axes[name][1] < -0.5 else 1.0
+            amp = sign * (0.35 if depth == 0 else 0.25)
             ph = phase + (0.0 if depth == 0 else np.pi / 2)
             wave = amp * np.sin(omega * t + ph)
             dwave = amp * omega * np.cos(omega * t + ph)

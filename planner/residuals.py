@@ -17,7 +17,7 @@ TOLERANCES = {
     "min_body_height": -1e-6,             # m: lowest joint or base centre of mass
     "max_friction_cone_violation": 1e-6,  # (|F_t| - mu F_z) / (m g)
     "max_limit_violation": 1e-6,          # relative to each limit
-    "max_slip_inside_cone": 1e-2,         # m/s: a loaded foot whose force is inside the cone sticks
+    "max_stick_slip": 1e-4,               # body weights x m/s: cone slack x slip speed of a loaded foot
 }
 
 
@@ -32,6 +32,10 @@ class Residuals:
     max_limit_violation: float
     max_slip_inside_cone: float       # m/s: tangential speed of a loaded contact (> 5% body weight)
                                       # whose force is inside the friction cone (sticking must not slip)
+    max_stick_slip: float             # bw m/s: max of (inner mu F_z - |F_t|) / (m g) x slip speed over the
+                                      # loaded contacts: the planner's relaxed rule (cone slack) x
+                                      # (slip) <= eps, checked like z F_z, so the allowance does not
+                                      # depend on the robot's size
     sliding_events: int               # loaded contact steps with the force on the cone boundary (Coulomb sliding)
     max_friction_power: float         # W / (m g): F_t . v_t > 0 means friction pushes along the slip
 
@@ -82,7 +86,7 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
         r = np.array(dyn.id_residual(qj, vj, (qd[k + 1] - qd[k]) / dt[k], tau[k], F)).ravel()
         dyn_def = max(dyn_def, float(np.abs(r / row_scale).max()))
     nc = len(traj.contact_names)
-    comp = cone = slide = power = 0.0
+    comp = cone = slide = power = stick_slip = 0.0
     events = 0
     hmin = np.inf
     if nc:
@@ -100,6 +104,8 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
         inner = 1.0 if traj.mode == "sagittal" else float(np.cos(np.pi / max(friction_directions, 3)))
         sticking = loaded & (Ft < 0.95 * inner * mu * Fz)
         slide = float(vt[sticking].max()) if sticking.any() else 0.0
+        slack = np.maximum(inner * mu * Fz - Ft, 0.0) / mg
+        stick_slip = float((slack * vt)[loaded].max()) if loaded.any() else 0.0
         events = int(np.sum(loaded & ~sticking & (vt > 1e-3)))
         power = float(max(0.0, np.max(np.sum(traj.contact_force[:, :, :2] * vel[:, :, :2], axis=2))) / mg)
     lim = 0.0
@@ -120,5 +126,5 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
     return Residuals(max_dynamics_defect=dyn_def, max_integration_defect=int_def, max_complementarity=comp,
                      min_contact_height=hmin, min_body_height=float(min(np.array(dyn.clearance_points(qq))[2].min() for qq in q)),
                      max_friction_cone_violation=cone, max_limit_violation=max(lim, 0.0),
-                     max_slip_inside_cone=slide, sliding_events=events,
+                     max_slip_inside_cone=slide, max_stick_slip=stick_slip, sliding_events=events,
                      max_friction_power=power)

@@ -78,6 +78,8 @@ class Trajectory:
         return self.qd[:, self.n_base:]
 
     def validate(self) -> None:
+        if np.ndim(self.t) != 1:
+            raise TrajectoryFileError(f"array 't' has shape {np.shape(self.t)}, expected one dimension (node times)")
         n1 = len(self.t)
         nq, nj, nc, nb = len(self.q_names), len(self.tau_names), len(self.contact_names), len(self.body_names)
         expect = {
@@ -98,6 +100,10 @@ class Trajectory:
             raise TrajectoryFileError(f"mode '{self.mode}' is not sagittal or 3d")
         if self.task not in ("reach", "cycle"):
             raise TrajectoryFileError(f"task '{self.task}' is not reach or cycle")
+        parent = np.asarray(self.body_parent)
+        if parent.size and (not np.issubdtype(parent.dtype, np.integer) or parent.min() < -1 or parent.max() >= nb
+                            or np.any(parent >= np.arange(nb))):
+            raise TrajectoryFileError("array 'body_parent' must hold -1 or the index of an earlier body")
         if np.any(np.diff(self.t) <= 0):
             raise TrajectoryFileError("node times 't' are not strictly increasing")
         for name in ("t", "q", "qd", "tau", "contact_pos", "contact_force"):

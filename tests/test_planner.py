@@ -219,6 +219,28 @@ def test_servo_limits_cap_the_plan(runner, tmp_path):
     assert np.abs(r.trajectory.tau).max() <= TORQUE_DERATE * stall + 1e-6
 
 
+def test_servo_range_bounds_the_joint_and_a_slider_is_refused(runner):
+    """A servo's 0..4095 pulses (through offset and direction) bound its joint; a rotary servo on a
+    prismatic joint is refused."""
+    from gaitforge.cmd_plan import apply_servo_limits
+    from hw_export.servomap import parse_servo_map
+    from planner.errors import PlannerInputError
+
+    joint = runner.joint_names[0]
+    smap = parse_servo_map({"servos": {joint: {"id": 1, "model": "XM430-W350", "offset_deg": 200.0}}})
+    j = {jj.name: jj for jj in apply_servo_limits(runner, smap).joints}[joint]
+    # offset 200 deg: pulses 0..4095 reach -200..+160 deg of joint angle
+    assert j.lower >= np.radians(-200.0) - 1e-9 and j.upper <= np.radians(160.0) + 1e-3
+    far = parse_servo_map({"servos": {joint: {"id": 1, "model": "XM430-W350", "offset_deg": 10.0}}})
+    assert runner.q0_joints()[0] < np.radians(-10.0)   # the hip starts below what offset 10 deg reaches
+    with pytest.raises(PlannerInputError, match="start angle"):
+        apply_servo_limits(runner, far)
+    arm = load_character(ROOT / "tests" / "data" / "arm3d.toml")
+    slider = next(jj.name for jj in arm.joints if jj.type == "prismatic")
+    with pytest.raises(PlannerInputError, match="prismatic"):
+        apply_servo_limits(arm, parse_servo_map({"servos": {slider: {"id": 1, "model": "XM430-W350"}}}))
+
+
 def test_servo_map_for_missing_joints_is_refused(tmp_path, capsys):
     bad = tmp_path / "servos.toml"
     bad.write_text('port = "/dev/null"\n[servos.tail]\nid = 1\nmodel = "XM430-W350"\n')
@@ -290,6 +312,83 @@ def test_gait_guess_alternates_legs():
             corr = np.corrcoef(da[10:], db[10:])[0, 1]
             assert sign * corr > 0.9, (name, a, b, corr)
         assert np.allclose(g["qd"][0], 0.0)  # a reach starts at rest
+
+
+def _leg_urdf(path: Path, right_axis: str, tripod: bool = False) -> Path:
+    """A 2- or 6-legged box with hip + knee per leg; the right legs' axes are ``right_axis``."""
+    inert = '<inertia ixx="0.002" iyy="0.002" izz="0.002" ixy="0" ixz="0" iyz="0"/>'
+    xs = (0.2, 0.0, -0.2) if tripod else (0.0,)
+    parts = [f'<robot name="legs"><link name="base"><inertial><mass value="4"/>{inert}</inertial></link>']
+    for side, y, axis in (("l", 0.1, "0 1 0"), ("r", -0.1, right_axis)):
+        for i, x in enumerate(xs):
+            n = f"{side}{i}"
+            parts.append(f'<link name="{n}_thigh"><inertial><origin xyz="0 0 -0.1"/><mass value="0.3"/>{inert}</inertial></link>'
+                         f'<link name="{n}_shin"><inertial><origin xyz="0 0 -0.1"/><mass value="0.2"/>{inert}</inertial></link>'
+                         f'<joint name="{n}_hip" type="revolute"><parent link="base"/><child link="{n}_thigh"/>'
+                         f'<origin xyz="{x} {y} 0"/><axis xyz="{axis}"/><limit lower="-1.5" upper="1.5" effort="30" velocity="20"/></joint>'
+                         f'<joint name="{n}_knee" type="revolute"><parent link="{n}_thigh"/><child link="{n}_shin"/>'
+                         f'<origin xyz="0 0 -0.2"/><axis xyz="{axis}"/><limit lower="-1.5" upper="1.5" effort="30" velocity="20"/></joint>')
+    path.write_text("".join(parts) + "</robot>")
+    return path
+
+
+@pytest.mark.parametrize("tripod", [False, True])
+def test_gait_guess_mirrored_axes_and_tripod(tmp_path, tripod):
+    """Right legs with axis 0 -1 0 swing physically opposite to the left ones (as with +y axes), and a
+    hexapod's seed is a tripod: front and hind legs of one side with the middle leg of the other."""
+    from planner.guess import default_guess, gait_guess
+    from planner.nlp import build_nlp
+
+    swings = {}
+    for axis in ("0 1 0", "0 -1 0"):
+        m = load_character(_leg_urdf(tmp_path / f"legs{axis.replace(' ', '')}.urdf", axis, tripod))
+        dyn = get_dynamics(m, "sagittal")
+        nlp = build_nlp(m, dyn, PlanSettings(nodes=60))
+        g, q0, lay = gait_guess(nlp, m), default_guess(nlp)["q"], dyn.layout
+        world = {}   # rotation about world +y of each hip, relative to the start
+        for n in lay.joint_names:
+            if n.endswith("_hip"):
+                sign = -1.0 if (n.startswith("r") and axis == "0 -1 0") else 1.0
+                i = lay.q_names.index(n)
+                world[n] = sign * (g["q"][10:, i] - q0[10:, i])
+        swings[axis] = world
+    for world in swings.values():
+        corr = lambda a, b: np.corrcoef(world[a], world[b])[0, 1]
+        assert corr("l0_hip", "r0_hip") < -0.9
+        if tripod:
+            assert corr("l0_hip", "l2_hip") > 0.9 and corr("l0_hip", "r1_hip") > 0.9 and corr("l0_hip", "l1_hip") < -0.9
+    assert np.allclose(swings["0 1 0"]["r0_hip"], swings["0 -1 0"]["r0_hip"])
+
+
+def test_bare_urdf_start_pose_respects_joint_limits(tmp_path):
+    """0 outside a joint's limits (a calf limited to [-2.8, -0.9]): the start pose moves inside them."""
+    inert = '<inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/>'
+    link = lambda n, m: f'<link name="{n}"><inertial><origin xyz="0 0 -0.1"/><mass value="{m}"/>{inert}</inertial></link>'
+    joint = lambda n, p, c, z, lo, hi: (f'<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/>'
+                                        f'<origin xyz="0 0 {z}"/><axis xyz="0 1 0"/>'
+                                        f'<limit lower="{lo}" upper="{hi}" effort="40" velocity="20"/></joint>')
+    (tmp_path / "calf.urdf").write_text(
+        '<robot name="calfbot">' + link("base", 2) + link("thigh", 0.3) + link("calf", 0.2) + '<link name="foot"/>'
+        + joint("hip", "base", "thigh", -0.05, -1, 1) + joint("knee", "thigh", "calf", -0.2, -2.8, -0.9)
+        + '<joint name="ankle" type="fixed"><parent link="calf"/><child link="foot"/><origin xyz="0 0 -0.2"/></joint>'
+        + '</robot>')
+    m = load_character(tmp_path / "calf.urdf")
+    q0 = dict(zip(m.joint_names, m.q0_joints()))
+    assert -2.8 < q0["knee"] < -0.9 and q0["hip"] == 0.0
+    assert "knee -1.090 (kept inside its limits)" in m.summary()
+    r = plan(m, PlanSettings(nodes=20, distance=0.1), tmp_path / "p", quiet=True)
+    assert r.report["residuals"]["max_limit_violation"] <= 1e-6
+
+
+def test_trajectory_with_a_2d_time_array_is_bad_input(reach, tmp_path):
+    from planner.trajectory import TrajectoryFileError
+
+    with np.load(reach.out_dir / "trajectory.npz", allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["t"] = arrays["t"].reshape(-1, 1)
+    np.savez(tmp_path / "t2d.npz", **arrays)
+    with pytest.raises(TrajectoryFileError, match="'t'"):
+        Trajectory.load(tmp_path / "t2d.npz")
 
 
 def test_corrupt_files_are_bad_input_not_tracebacks(reach, tmp_path, capsys):

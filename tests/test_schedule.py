@@ -158,3 +158,21 @@ def test_cli_schedule(tmp_path, capsys):
     reach = synthetic_trajectory(task="reach").save(tmp_path / "r" / "trajectory.npz")
     assert main(["schedule", str(reach), "--loops", "3", "--out", str(tmp_path / "o.csv")]) == 2
     assert "cycle" in capsys.readouterr().err
+
+
+def test_cli_schedule_warns_about_an_unconverged_plan_and_writes_through_links(tmp_path, capsys):
+    import json
+    import os
+
+    from gaitforge.cli import main
+    path = synthetic_trajectory(period=0.5).save(tmp_path / "run" / "trajectory.npz")
+    (tmp_path / "run" / "report.json").write_text(json.dumps({"converged": False, "status": "Infeasible_Problem_Detected"}))
+    real = tmp_path / "real.csv"
+    real.write_text("old\n")
+    os.symlink(real, tmp_path / "link.csv")
+    assert main(["schedule", str(path), "--out", str(tmp_path / "link.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "did not converge" in err and "Infeasible_Problem_Detected" in err
+    assert (tmp_path / "link.csv").is_symlink() and Schedule.read_csv(real).n_frames > 2
+    assert main(["schedule", str(path), "--rate", "1e9"]) == 2
+    assert "frames" in capsys.readouterr().err

@@ -501,3 +501,18 @@ def test_xinclude_is_never_expanded(tmp_path):
     assert m.body_names == ("base", "leg")
     text = " ".join(m.body_names + m.warnings)
     assert all(line not in text for line in _passwd_lines())
+
+
+@pytest.mark.parametrize("bad", ['name = "../../x"', 'name = ""', 'name = [1]', 'urdf = "a\\u0000b.urdf"'])
+def test_character_name_and_urdf_path_are_checked(tmp_path, bad):
+    """A name that would escape runs/ and a NUL in the URDF path are bad input, not tracebacks."""
+    from urdf_io import load_character
+    from urdf_io.errors import MorphologyError
+
+    (tmp_path / "r.urdf").write_text('<robot name="r"><link name="b"><inertial><mass value="1"/>'
+                                     '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>')
+    lines = ['urdf = "r.urdf"', bad] if not bad.startswith("urdf") else [bad]
+    (tmp_path / "c.toml").write_text("\n".join(lines) + "\n")
+    with pytest.raises(MorphologyError) as ei:
+        load_character(tmp_path / "c.toml")
+    assert ("name" if "name" in bad else "urdf") in str(ei.value)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import tomllib
 from pathlib import Path
 
@@ -190,6 +191,8 @@ def load_toml(path: str | Path) -> Morphology:
     _unknown(doc, TOP_KEYS, file, "top level")
     if "urdf" not in doc or not isinstance(doc["urdf"], str):
         raise E.CharacterFileError(file, "urdf", "the key 'urdf' (path of the URDF, relative to this file) is required")
+    if "\x00" in doc["urdf"]:
+        raise E.CharacterFileError(file, "urdf", "the path holds a NUL character")
     urdf_path = (path.parent / doc["urdf"]).resolve()
     if not urdf_path.is_file():
         raise E.CharacterFileError(file, "urdf", f"'{doc['urdf']}' does not exist ({urdf_path})")
@@ -266,6 +269,9 @@ def load_toml(path: str | Path) -> Morphology:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is negative")
     raw = read_robot(urdf_path)
     name = doc.get("name", path.stem)
+    if "name" in doc and not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", name) and ".." not in name):
+        raise E.CharacterFileError(file, "name", f"{name!r} must be a plain name (letters, digits, '_', '-', '.'; "
+                                   "no path separators): it names the output folder runs/NAME")
     return build_morphology(raw, name=str(name), contacts=contacts, overrides=overrides,
                             initial_joints=init_joints, initial_base_height=base_h, initial_base_pitch=base_p,
                             planning=PlanningDefaults(**pk), source=str(path.resolve()), character_file=file)

@@ -134,9 +134,23 @@ class Morphology:
         return tuple(out)
 
     def q0_joints(self) -> np.ndarray:
-        """Initial joint positions (rad, m), zero where the character file gives none."""
+        """Initial joint positions (rad, m): the character file's, else 0, or, where 0 lies outside the
+        joint's limits (a calf limited to [-2.8, -0.9], say), the limit nearest 0 moved a tenth of the
+        range inside."""
         init = dict(self.initial_joints)
-        return np.array([init.get(n, 0.0) for n in self.joint_names], dtype=float)
+        out = []
+        for j in self.joints:
+            if j.name in init:
+                out.append(float(init[j.name]))
+                continue
+            lo, hi = j.lower, j.upper
+            if math.isfinite(lo) and lo > 0:
+                out.append(lo + 0.1 * (hi - lo) if math.isfinite(hi) else lo)
+            elif math.isfinite(hi) and hi < 0:
+                out.append(hi - 0.1 * (hi - lo) if math.isfinite(lo) else hi)
+            else:
+                out.append(0.0)
+        return np.array(out, dtype=float)
 
     # --- identity -------------------------------------------------------------------------------
     def dynamics_key(self) -> str:
@@ -190,20 +204,28 @@ class Morphology:
             out.append(f"planning {self.planning} != {other.planning}")
         return out
 
+    def joint_axes_world(self) -> dict[str, np.ndarray]:
+        """Each joint's unit axis in the base frame at the initial pose (base pitch not applied)."""
+        q0 = dict(zip(self.joint_names, self.q0_joints()))
+        R_world = {self.base.name: np.eye(3)}
+        out = {}
+        for j in self.joints:
+            Rj = R_world[j.parent] @ np.asarray(j.origin_rot)
+            out[j.name] = Rj @ np.asarray(j.axis)
+            R_world[j.child] = Rj @ (_axis_angle(j.axis, q0[j.name]) if j.type != "prismatic" else np.eye(3))
+        return out
+
     def sagittal_joint_names(self, tol: float = 1e-6) -> tuple[str, ...]:
         """The joints a sagittal (x-z plane) model moves at the initial pose: rotational joints whose axis
         is parallel to world y (pitch) and sliding joints whose axis lies in the x-z plane; the others
         are held at their initial values."""
-        q0 = dict(zip(self.joint_names, self.q0_joints()))
-        R_world = {self.base.name: np.eye(3)}
+        axes = self.joint_axes_world()
         out = []
         for j in self.joints:
-            Rj = R_world[j.parent] @ np.asarray(j.origin_rot)
-            ax = Rj @ np.asarray(j.axis)
+            ax = axes[j.name]
             rotates = j.type != "prismatic"
             if (rotates and abs(abs(ax[1]) - 1.0) < tol) or (not rotates and abs(ax[1]) < tol):
                 out.append(j.name)
-            R_world[j.child] = Rj @ (_axis_angle(j.axis, q0[j.name]) if rotates else np.eye(3))
         return tuple(out)
 
     def summary(self) -> str:
@@ -225,6 +247,12 @@ class Morphology:
             lim = "unlimited" if math.isinf(j.lower) and math.isinf(j.upper) else f"[{j.lower:+.3f}, {j.upper:+.3f}] {u}"
             lines.append(f"    {j.name:<24} {j.type:<10} {j.kind:<6} axis {_fmt(j.axis)} range {lim} "
                          f"effort {j.effort:.3g} {f}  {j.parent} -> {j.child}")
+        q0 = self.q0_joints()
+        given = dict(self.initial_joints)
+        lines.append("  start pose: " + (", ".join(
+            f"{n} {v:+.3f}{'' if n in given else ' (kept inside its limits)'}"
+            for n, v in zip(self.joint_names, q0) if v != 0.0 or n in given) or "all joints at 0")
+            + (f"; base pitch {self.initial_base_pitch:+.3f} rad" if self.initial_base_pitch else ""))
         lines.append("  contacts:")
         for c in self.contacts:
             lines.append(f"    {c.name:<24} on {c.body} at {_fmt(c.point)} m")
