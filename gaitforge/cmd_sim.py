@@ -16,7 +16,7 @@ ERRORS = [(TrajectoryFileError, exitcodes.BAD_INPUT), (MorphologyError, exitcode
 
 def register(sub) -> None:
     p = sub.add_parser("animate", help="3D animation (.gif/.mp4) or filmstrip (.png) of a plan")
-    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz")
+    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz or the plan folder DIR")
     p.add_argument("--out", type=Path, help="run.gif | run.mp4 | frames.png (default DIR/animation.gif)")
     p.add_argument("--fps", type=float, default=25.0, help="frames per second of real time (default 25)")
     p.add_argument("--frames", type=int, default=6, help="filmstrip: number of evenly spaced frames (default 6)")
@@ -27,12 +27,12 @@ def register(sub) -> None:
     p.set_defaults(func=run_animate)
 
     p = sub.add_parser("plot", help="joint angles, torques, normal forces and gait diagram of a plan")
-    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz")
+    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz or the plan folder DIR")
     p.add_argument("--out", type=Path, help="figure .png/.pdf/.svg (default DIR/plot.png)")
     p.set_defaults(func=run_plot)
 
     p = sub.add_parser("verify", help="residuals and a physics replay in MuJoCo; exit 5 when it fails")
-    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz")
+    p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz or the plan folder DIR")
     p.add_argument("--kp", type=float, help="PD stiffness relative to m g L, per rad (default 2)")
     p.add_argument("--kd", type=float, help="PD damping relative to m g L sqrt(L/g), per rad/s (default 0.2)")
     p.add_argument("--dt", type=float, help="physics time step, s (default 0.0005)")
@@ -42,6 +42,8 @@ def register(sub) -> None:
 
 
 def _load(args):
+    if args.trajectory.is_dir():              # a plan's folder: its trajectory.npz
+        args.trajectory = args.trajectory / "trajectory.npz"
     traj = Trajectory.load(args.trajectory)
     return traj, load_report(args.trajectory)
 

@@ -147,6 +147,7 @@ def test_verify_passes_on_a_converged_plan(plan_dir, tmp_path, capsys):
     assert v["replay_open_loop"]["control"] == "open-loop"
     loc = v["replay_local"]
     assert loc["ok"] and v["locally_consistent"] and loc["segments"] >= 4
+    assert cli.main(["verify", str(plan_dir)]) == exitcodes.OK   # the plan's folder is accepted too
     assert loc["base_error_per_L"]["median"] <= 0.05 and loc["joint_error"]["median"] <= 0.03
 
 
