@@ -272,6 +272,38 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
                   limb, length)
 
 
+def _stable_dt(mujoco, mm: _Model, data, ctl: "_Controller", dt: float) -> float:
+    """The physics step, shortened where the joint PD would make explicit stepping unstable.
+
+    MuJoCo steps applied forces explicitly: a PD of stiffness Kp and damping Kd on a joint whose
+    effective inertia is I needs dt < 2 I / Kd and dt < 2 sqrt(I / Kp). The gains follow the whole
+    character (m g L), so a light distal segment can need a far shorter step than the default; with the
+    default it oscillated by up to a radian (torque-clipped) and made right plans look wrong. Uses the
+    largest eigenvalue of the joint block of M^-1 (the base is free) at the replay's start, a quarter
+    of the limits, and never less than 20 us."""
+    if not len(ctl.jcols) or (ctl.kp <= 0 and ctl.kd <= 0):
+        return dt
+    nv = mm.model.nv
+    M = np.zeros((nv, nv))
+    try:
+        mujoco.mj_fullM(mm.model, data, M)            # MuJoCo >= 3.3: (m, d, dst)
+    except TypeError:
+        mujoco.mj_fullM(mm.model, M, data.qM)         # older: (m, dst, qM)
+    try:
+        Minv = np.linalg.inv(M)
+    except np.linalg.LinAlgError:
+        return dt
+    lam = float(np.linalg.eigvalsh(Minv[np.ix_(ctl.jv_adr, ctl.jv_adr)]).max())
+    if not (math.isfinite(lam) and lam > 0):
+        return dt
+    limits = [dt]
+    if ctl.kd > 0:
+        limits.append(0.25 * 2.0 / (ctl.kd * lam))
+    if ctl.kp > 0:
+        limits.append(0.25 * 2.0 / math.sqrt(ctl.kp * lam))
+    return max(2e-5, min(limits))
+
+
 class _Controller:
     """Planned torque of the current step plus (``pd``) joint PD on the planned joints, clipped to effort."""
 
@@ -340,6 +372,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     nb, nj = traj.n_base, len(traj.tau_names)
     ctl = _Controller(traj, mm, settings, L)
     jcols, jq_adr, kp, kd = ctl.jcols, ctl.jq_adr, ctl.kp, ctl.kd
+    settings = replace(settings, dt=_stable_dt(mujoco, mm, data, ctl, settings.dt))
+    model.opt.timestep = settings.dt
     T = float(traj.t[-1])
     n_steps = int(math.ceil(T / settings.dt - 1e-9))
     every = max(1, int(round(1.0 / (settings.sample_rate * settings.dt))))
@@ -453,6 +487,10 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
     ctl = _Controller(traj, mm, settings, L)
     act = mm.qpos_idx >= 0
     root = int(mm.body_ids[0])
+    data.qpos[mm.qpos_idx[act]] = traj.q[0][act]
+    mujoco.mj_forward(model, data)
+    settings = replace(settings, dt=_stable_dt(mujoco, mm, data, ctl, settings.dt))
+    model.opt.timestep = settings.dt
     if horizon is None:
         horizon = min(LOCAL_STEPS * float(np.median(np.diff(traj.t))), 0.5 * float(traj.t[-1]))
     n = max(1, int(round(horizon / settings.dt)))
