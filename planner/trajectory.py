@@ -139,7 +139,10 @@ class Trajectory:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
         except Exception as e:  # zipfile, ValueError for object arrays, ...
-            raise TrajectoryFileError(f"{path}: not a readable trajectory .npz ({e})") from None
+            why = str(e)
+            if "allow_pickle" in why:   # numpy's message for anything that is not an .npz/.npy, or holds objects
+                why = "not an .npz archive of plain arrays (pickled objects are never loaded)"
+            raise TrajectoryFileError(f"{path}: not a readable trajectory .npz: {why}") from None
         kw = {}
         for f in fields(cls):
             if f.name not in data:
