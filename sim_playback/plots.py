@@ -52,7 +52,7 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
     ax = axs[0, 0]
     for i in active:
         ax.plot(t, jq[:, i], color=colors[i], lw=1.3, label=traj.tau_names[i])
-    ax.set_ylabel("joint angle (rad)")
+    ax.set_ylabel("joint position (rad; m for sliders)")
     ax.set_title("joint angles")
     if active:
         ax.legend(fontsize=7, ncol=2, loc="best")
@@ -64,7 +64,7 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
         if np.isfinite(e) and e > 0:
             ax.axhline(e, color=colors[i], ls="--", lw=0.7, alpha=0.6)
             ax.axhline(-e, color=colors[i], ls="--", lw=0.7, alpha=0.6)
-    ax.set_ylabel("torque (N m)")
+    ax.set_ylabel("torque (N m; N for sliders)")
     ax.set_title("joint torques (dashed: effort limits)")
 
     ax = axs[1, 0]

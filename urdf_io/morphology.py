@@ -240,12 +240,15 @@ class Morphology:
         for b in self.bodies:
             merged = f"  (merged: {', '.join(b.links[1:])})" if len(b.links) > 1 else ""
             lines.append(f"    {b.name:<24} {b.mass:8.3f} kg{merged}")
-        lines.append("  joints:")
+        lines.append("  joints (axis in the joint's frame; 'base' = in the base frame at the start pose, where it differs):")
+        world = self.joint_axes_world()
         for j in self.joints:
             lin = j.type == "prismatic"
+            wa = world[j.name]
+            in_base = "" if np.allclose(wa, j.axis, atol=1e-9) else f" base {_fmt(wa)}"
             u, f = ("m", "N") if lin else ("rad", "N m")
             lim = "unlimited" if math.isinf(j.lower) and math.isinf(j.upper) else f"[{j.lower:+.3f}, {j.upper:+.3f}] {u}"
-            lines.append(f"    {j.name:<24} {j.type:<10} {j.kind:<6} axis {_fmt(j.axis)} range {lim} "
+            lines.append(f"    {j.name:<24} {j.type:<10} {j.kind:<6} axis {_fmt(j.axis)}{in_base} range {lim} "
                          f"effort {j.effort:.3g} {f}  {j.parent} -> {j.child}")
         q0 = self.q0_joints()
         given = dict(self.initial_joints)
