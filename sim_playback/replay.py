@@ -36,6 +36,7 @@ from urdf_io import urdf_string
 from urdf_io.morphology import Morphology
 
 VERIFY_DISTANCE_FRACTION = 0.9   # a plan verifies when the PD replay covers >= 90% of its distance ...
+VERIFY_DISTANCE_OVERSHOOT = 1.1  # ... and at most 110% of it ...
                                  # ... without a fall
 
 
@@ -112,10 +113,11 @@ class ReplayReport:
 
     @property
     def reaches(self) -> bool:
-        """Covered at least VERIFY_DISTANCE_FRACTION of the planned distance (in its direction)."""
+        """Covered between VERIFY_DISTANCE_FRACTION and VERIFY_DISTANCE_OVERSHOOT of the planned distance
+        (in its direction): a replay that runs half as far again is not following the plan either."""
         if abs(self.planned_distance) < 1e-9:
             return bool(abs(self.distance) <= 0.1)
-        return bool(self.distance_ratio >= VERIFY_DISTANCE_FRACTION)
+        return bool(VERIFY_DISTANCE_FRACTION <= self.distance_ratio <= VERIFY_DISTANCE_OVERSHOOT)
 
     @property
     def verifies(self) -> bool:
@@ -384,6 +386,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     c6 = np.zeros(6)
     sphere_of = {int(g): i for i, g in enumerate(mm.sphere_ids)}
     root_id = int(mm.body_ids[0])
+    base_name = traj.body_names[0] if len(traj.body_names) else None
 
     def record():
         k, qr, _ = _reference(traj, data.time)
@@ -423,6 +426,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
                 fell_at, fell_reason = float(data.time), f"base orientation off the plan's by {ang:.2f} rad"
             elif not np.all(np.isfinite(data.qpos)):
                 fell_at, fell_reason = float(data.time), "simulation diverged"
+            elif base_name in touched:
+                fell_at, fell_reason = float(data.time), f"the base body '{base_name}' touched the ground"
         if (step + 1) % every == 0 or step == n_steps - 1:
             record()
         if not np.all(np.isfinite(data.qpos)):
@@ -611,7 +616,8 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("residuals", not bad, "all within tolerance" if not bad else
               "out of tolerance: " + ", ".join(f"{k} = {res.to_dict()[k]:.3g}" for k in bad)),
         Check("distance", pd.reaches, f"PD replay covered {pd.distance:.3f} m of {pd.planned_distance:.3f} m "
-              f"({100 * pd.distance_ratio:.1f}%, needs {100 * VERIFY_DISTANCE_FRACTION:.0f}%)"),
+              f"({100 * pd.distance_ratio:.1f}%, needs {100 * VERIFY_DISTANCE_FRACTION:.0f}-"
+              f"{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
         Check("fall", not pd.fell, "no fall" if not pd.fell else f"fell at t = {pd.fell_at:.3f} s: {pd.fell_reason}"),
         Check("local", loc.ok, _local_detail(loc)),
     ]

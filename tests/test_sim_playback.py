@@ -237,3 +237,15 @@ def test_a_limb_on_the_ground_is_reported(plan_dir):
     rep = replay(limp, load_character(traj.character), ReplaySettings(pd=False),
                  length=length_scale(traj, load_report(path)))
     assert rep.touched_other and rep.fell and not rep.verifies
+
+
+@pytest.mark.mujoco
+def test_a_replay_that_overshoots_does_not_reach(plan_dir):
+    """Running 50% further than planned is not following the plan either."""
+    from sim_playback.replay import replay
+
+    traj = Trajectory.load(plan_dir / "trajectory.npz")
+    rep = replay(traj, load_character("finger_runner"))
+    assert rep.reaches
+    assert not replace(rep, distance=1.5 * rep.planned_distance).reaches
+    assert not replace(rep, distance=0.5 * rep.planned_distance).reaches
