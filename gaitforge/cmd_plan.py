@@ -42,6 +42,8 @@ def register(sub) -> None:
                    help="penalise torque changes between steps with weight W (e.g. 0.1): less chatter, "
                         "lower cost of transport, about 1.3x solve time")
     p.add_argument("--energy", action="store_true", help="second stage: minimise sum tau^2 h at the stage-1 eps")
+    p.add_argument("--no-slide", action="store_true",
+                   help="loaded feet must not slide (by default they may, on the friction cone, as Coulomb allows)")
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
     p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
@@ -68,7 +70,7 @@ def settings_from_args(m, args) -> PlanSettings:
         friction_directions=args.friction_directions if args.friction_directions is not None else d.friction_directions,
         mode=args.plane or d.plane,
         height_band=args.height_band if args.height_band is not None else d.height_band,
-        smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess, integrator=args.integrator, energy_stage=args.energy, coarse_factor=args.coarse, tol=args.tol,
+        smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess, integrator=args.integrator, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose).validate()
 
 

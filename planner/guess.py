@@ -96,7 +96,8 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     cone = s.mu * out["fn"] - out["beta"].sum(axis=2)
     slide = out["gamma"][:, :, None] + along
     worst = max(float(np.max(np.maximum(z, 0) * out["fn"])), float(np.max(cone * out["gamma"])),
-                float(np.max(out["beta"] * slide)), float(out["eps"][0]))
+                float(np.max(out["beta"] * slide)), float(out["eps"][0]),
+                float(np.max(out["fn"] * out["gamma"])) if s.no_slide else 0.0)
     out["eps"] = np.array([min(worst, 1.0)])
     return out
 

@@ -18,6 +18,7 @@ trapezoidal: positions advance by the mean rate, dynamics as backward Euler):
     z_c(q[k+1]) >= 0,  z_c fn >= 0 complementary:     z_c(q[k+1]) fn[k, c] <= eps
     cone:  mu fn - sum_d beta_d >= 0,                 (mu fn - sum_d beta_d) gamma <= eps
     slide: gamma + d . v_t >= 0,                      beta_d (gamma + d . v_t) <= eps
+           (``no_slide``: also fn gamma <= eps, so a loaded foot sticks)
            with v_t = (p_c(q[k+1]) - p_c(q[k])) / (h[k] hm) tangential, the slip over the step
     clearance: every joint and the base's centre of mass at z >= 0
 
@@ -330,6 +331,8 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         slide = ca.repmat(gam.T, K, 1) + ca.mtimes(D2, vt)   # K x nc, each >= 0
         add("slide", slide, 0.0, np.inf)
         add("complementarity", beta * slide - eps_l, -np.inf, 0.0)
+        if s.no_slide:   # gamma >= slip speed (slide rows), so a loaded foot cannot slide
+            add("complementarity", fn * gam - eps_l, -np.inf, 0.0)
     step = ca.vertcat(*rows_k)
     n_k = int(step.shape[0])
     lam_k = ca.SX.sym("lam", n_k)

@@ -47,6 +47,7 @@ class PlanSettings:
     eps_weight: float = 1e3
     reg_weight: float = 1e-3
     smooth_weight: float = 0.0             # weight of sum (u[k+1] - u[k])^2 / N: less torque chatter
+    no_slide: bool = False                 # loaded feet must not slide: F_z x slip speed <= eps as well
     verbose: bool = False
     pitch_limit: float = 0.5               # base pitch (and roll in 3d) within +- this of the start, rad
     guess: str = "gait"                    # gait: legs swing in alternation; still: pose held

@@ -433,7 +433,7 @@ def test_sagittal_mode_keeps_sliders_in_the_plane():
     assert m.sagittal_joint_names() == ("hip", "spring")
 
 
-@pytest.mark.parametrize("kw", [dict(), dict(task="cycle", integrator="midpoint", smooth_weight=0.1),
+@pytest.mark.parametrize("kw", [dict(), dict(task="cycle", integrator="midpoint", smooth_weight=0.1, no_slide=True),
                                 dict(mode="3d", integrator="forward")])
 def test_assembled_derivatives_equal_casadi_ad(runner, kw):
     """IPOPT gets Jacobian and Hessian assembled from one interval's; they must equal AD on the whole NLP."""
@@ -460,3 +460,13 @@ def test_assembled_derivatives_equal_casadi_ad(runner, kw):
     assert np.allclose(np.array(ca.densify(H)), np.array(ca.densify(H_ad)), rtol=0, atol=1e-12 * scale)
     assert np.allclose(np.array(grad).ravel(), np.array(ca.Function("gf", [nlp.w], [ca.gradient(f, nlp.w)])(x)).ravel())
     assert ca.densify(H).shape == (nlp.vars.n, nlp.vars.n) and np.allclose(np.tril(np.array(ca.densify(H)), -1), 0)
+
+
+def test_no_slide_keeps_loaded_feet_still(runner, tmp_path):
+    """--no-slide adds F_z x slip <= eps: a loaded foot sticks (by default it may slide on the cone)."""
+    r = plan(runner, PlanSettings(task="cycle", speed=0.8, nodes=24, no_slide=True), tmp_path, quiet=True)
+    assert r.converged, r.report["status"]
+    t = r.trajectory
+    slip = np.linalg.norm(np.diff(t.contact_pos, axis=0)[:, :, :2], axis=2) / np.diff(t.t)[:, None]
+    fz = t.contact_force[:, :, 2] / (t.mass * 9.81)
+    assert (fz * slip).max() <= 5 * r.report["eps"] + 1e-9
