@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -121,22 +122,45 @@ class NLP:
         derived once, symbolically, on ~50 variables, and evaluated per interval; nodes shared by
         neighbouring intervals sum their Hessian blocks. This replaces CasADi's differentiation and
         colouring of the whole unrolled graph, which took 2-9 s per solver set-up (bench/NOTES.md).
+        The constraint part is built once per NLP (the energy stage reuses it); only the objective's
+        gradient and Hessian depend on ``f``.
         """
+        w = self.w
+        p = ca.SX.sym("p", 0)
+        jac_g, lam_g, hess_g = self._constraint_derivatives
+        lam_f = ca.SX.sym("lam_f")
+        hess = hess_g + lam_f * ca.triu(ca.hessian(f, w)[0])
+        return {
+            "grad_f": ca.Function("grad_f", [w, p], [f, ca.gradient(f, w)], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": jac_g,
+            "hess_lag": ca.Function("hess_lag", [w, p, lam_f, lam_g], [hess],
+                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
+        }
+
+    @cached_property
+    def _constraint_derivatives(self) -> tuple[ca.Function, ca.SX, ca.SX]:
+        """(jac_g Function, lam_g symbol, upper-triangle Hessian of lam_g . g)."""
         w, n, N, it = self.w, self.vars.n, self.N, self.interval
         ng = int(self.g.shape[0])
         nk = self.n_interval_rows // N
-        p = ca.SX.sym("p", 0)
-        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ng)
+        lam_g = ca.SX.sym("lam_g", ng)
+        extra = self.g[self.n_interval_rows:]      # rows outside the intervals (the cycle's periodicity)
+
+        def blocks(fn, args, place):
+            """Evaluate ``fn(*args(k))`` for every interval; ``place(k, r, c)`` maps its nonzeros."""
+            r, c = (np.array(a, dtype=np.int64) for a in fn.sparsity_out(0).get_triplet())
+            R, C, NZ = [], [], []
+            for k in range(N):
+                M = fn(*args(k))
+                rk, ck = place(k, r, c)
+                R.append(rk)
+                C.append(ck)
+                NZ.append(M.nz[:] if fn.sparsity_out(0).nnz() else ca.SX(0, 1))
+            return R, C, NZ
+
+        local = lambda k: w[it.index[k].tolist()]
         # Jacobian: each interval owns its rows, so the blocks never overlap
-        spj = it.jac.sparsity_out(0)
-        jr, jc = (np.array(a, dtype=np.int64) for a in spj.get_triplet())
-        R, C, NZ = [], [], []
-        for k in range(N):
-            Jk = it.jac(w[it.index[k].tolist()])
-            R.append(k * nk + jr)
-            C.append(it.index[k][jc])
-            NZ.append(Jk.nz[:] if spj.nnz() else ca.SX(0, 1))
-        extra = self.g[self.n_interval_rows:]
+        R, C, NZ = blocks(it.jac, lambda k: (local(k),), lambda k, r, c: (k * nk + r, it.index[k][c]))
         if extra.shape[0]:
             Je = ca.jacobian(extra, w)
             er, ec = (np.array(a, dtype=np.int64) for a in Je.sparsity().get_triplet())
@@ -145,25 +169,15 @@ class NLP:
             NZ.append(Je.nz[:])
         jac = _assemble(ng, n, np.concatenate(R), np.concatenate(C), ca.vertcat(*NZ))
         # Hessian (upper triangle): interval blocks, summed where neighbours share a node
-        sph = it.hess.sparsity_out(0)
-        hr, hc = (np.array(a, dtype=np.int64) for a in sph.get_triplet())
-        R, C, NZ = [], [], []
-        for k in range(N):
-            Hk = it.hess(w[it.index[k].tolist()], lam_g[k * nk:(k + 1) * nk])
-            gi, gj = it.index[k][hr], it.index[k][hc]
-            R.append(np.minimum(gi, gj))
-            C.append(np.maximum(gi, gj))
-            NZ.append(Hk.nz[:] if sph.nnz() else ca.SX(0, 1))
+        R, C, NZ = blocks(it.hess, lambda k: (local(k), lam_g[k * nk:(k + 1) * nk]),
+                          lambda k, r, c: (np.minimum(it.index[k][r], it.index[k][c]),
+                                           np.maximum(it.index[k][r], it.index[k][c])))
         hess = _assemble(n, n, np.concatenate(R), np.concatenate(C), ca.vertcat(*NZ))
-        if extra.shape[0]:   # rows outside the intervals (periodicity) may be nonlinear in general
+        if extra.shape[0]:
             hess = hess + ca.triu(ca.hessian(ca.dot(lam_g[self.n_interval_rows:], extra), w)[0])
-        hess = hess + lam_f * ca.triu(ca.hessian(f, w)[0])
-        return {
-            "grad_f": ca.Function("grad_f", [w, p], [f, ca.gradient(f, w)], ["x", "p"], ["f", "grad_f_x"]),
-            "jac_g": ca.Function("jac_g", [w, p], [self.g, jac], ["x", "p"], ["g", "jac_g_x"]),
-            "hess_lag": ca.Function("hess_lag", [w, p, lam_f, lam_g], [hess],
-                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"]),
-        }
+        p = ca.SX.sym("p", 0)
+        jac_g = ca.Function("jac_g", [w, p], [self.g, jac], ["x", "p"], ["g", "jac_g_x"])
+        return jac_g, lam_g, hess
 
 
 @dataclass(frozen=True)
