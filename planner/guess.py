@@ -31,7 +31,21 @@ def default_guess(nlp: NLP) -> dict[str, np.ndarray]:
     g["beta"][:] = 0.0
     g["h"][:] = h
     g["eps"][:] = 0.1
-    return g
+    return fill_extra(g, nlp)
+
+
+def fill_extra(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.ndarray]:
+    """Seed the transcription's extra variables (stage accelerations) from the nodes: each interval's
+    constant acceleration (v_k+1 - v_k) / dt."""
+    tr, N = nlp.transcription, len(values["h"])
+    nq = nlp.dyn.layout.nq
+    out = dict(values)
+    acc_scale = 9.81 / nlp.scales.length
+    dt = np.asarray(values["h"]) * nlp.settings.hm
+    q, qd = values["q"], values["qd"]
+    out["acc"] = np.stack([tr.extra_guess(q[k], qd[k], q[k + 1], qd[k + 1], dt[k], acc_scale) for k in range(N)]) \
+        if tr.n_extra(nq) else np.zeros((N, 0))
+    return out
 
 
 def resample(values: dict[str, np.ndarray], n_new: int, qd_scale: float = 1.0) -> dict[str, np.ndarray]:
@@ -79,7 +93,7 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     s, dyn = nlp.settings, nlp.dyn
     nc = len(dyn.contact_names)
     if nc == 0:
-        return values
+        return fill_extra(values, nlp)
     out = {k: v.copy() for k, v in values.items()}
     N = len(out["h"])
     P = np.stack([np.array(dyn.contact_pos(out["q"][k])) for k in range(N + 1)])   # N+1 x 3 x nc
@@ -99,7 +113,7 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
                 float(np.max(out["beta"] * slide)), float(out["eps"][0]),
                 float(np.max(out["fn"] * out["gamma"])) if s.no_slide else 0.0)
     out["eps"] = np.array([min(worst, 1.0)])
-    return out
+    return fill_extra(out, nlp)
 
 
 def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
@@ -158,4 +172,4 @@ def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
             g["qd"][:, i] = ramp * dwave + dramp * wave
     if s.task == "reach":
         g["qd"][0, :] = 0.0
-    return g
+    return fill_extra(g, nlp)

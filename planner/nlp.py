@@ -1,29 +1,20 @@
-"""The contact-implicit direct-collocation NLP, written the way the maths reads.
+"""The contact-implicit direct-collocation NLP: variables, bounds, cost and their assembly.
 
 Decision variables (N intervals, N+1 nodes; scaled so IPOPT sees numbers of order one):
 
     q[k], qd[k]          k = 0..N     generalised coordinates and their rates
     u[k] = tau[k]/tau_max             joint torques, held over interval k
-    fn[k, c] = F_z / (m g)            normal force of contact c in body weights
+    fn[k, c] = F_z / (m g)            normal force of contact c in body weights, held over interval k
     beta[k, c, d] >= 0                friction along unit direction d of the polyhedral cone (body weights)
     gamma[k, c] >= 0                  sliding-speed slack (m/s)
     h[k] in [h_min, h_max]            step scale: the step is h[k] hm
     eps >= 0                          the complementarity relaxation, minimised
+    acc[k]                            the transcription's extra variables (collocation: stage accelerations)
 
-Constraints for each interval k (backward Euler: the end node j = k+1; forward Euler: j = k;
-trapezoidal: positions advance by the mean rate, dynamics as backward Euler):
-
-    q[k+1] = q[k] + h[k] hm qd[j]          (trapezoidal: h[k] hm (qd[k] + qd[k+1]) / 2)
-    ID(q[j], qd[j], (qd[k+1] - qd[k]) / (h[k] hm)) + D qd[j] = S tau[k] + J(q[j])^T F[k]   (rows / m g L)
-    z_c(q[k+1]) >= 0,  z_c fn >= 0 complementary:     z_c(q[k+1]) fn[k, c] <= eps
-    cone:  mu fn - sum_d beta_d >= 0,                 (mu fn - sum_d beta_d) gamma <= eps
-    slide: gamma + d . v_t >= 0,                      beta_d (gamma + d . v_t) <= eps
-           (``no_slide``: also fn gamma <= eps, so a loaded foot sticks)
-           with v_t = (p_c(q[k+1]) - p_c(q[k])) / (h[k] hm) tangential, the slip over the step
-    clearance: every joint and the base's centre of mass at z >= 0
-
-So a loaded contact that slides has its force on the cone boundary, opposite to the sliding velocity
-(Posa et al. 2014, Stewart-Trinkle time stepping), and a contact in the air carries no force.
+Each interval's rows are the families of ``planner.constraints`` (integration and dynamics by the
+chosen transcription of ``planner.transcription``, contact, friction, clearance); they are derived once
+on one interval's ~50-150 local variables and evaluated per interval (``NLP.derivatives``). The task
+adds its rows (a cycle's periodicity) and bounds (reach: start at rest, end beyond the distance).
 """
 from __future__ import annotations
 
@@ -34,11 +25,14 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from planner.constraints import INTERVAL_FAMILIES, IntervalSymbols, periodic_rows
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
+from planner.transcription import Transcription, get_transcription
 from urdf_io.morphology import Morphology
 
 VEL_CAP = 100.0   # rad/s or m/s bound used where a joint has no velocity limit
+FN_CAP = 20.0     # body weights: the normal-force bound when no max_grf is set
 
 
 def friction_directions(mode: str, k: int) -> np.ndarray:
@@ -110,6 +104,7 @@ class NLP:
     groups: dict[str, list[int]]   # constraint rows of each kind (integration, dynamics, ...)
     interval: "Interval"           # one interval's rows and their derivatives; rows 0..n_interval_rows
     n_interval_rows: int
+    transcription: Transcription
 
     @property
     def N(self) -> int:
@@ -191,7 +186,7 @@ class Interval:
     index: np.ndarray     # N x n_local, int
 
 
-def _interval_index(V: "Vars", N: int, nq: int, nj: int, nc: int, K: int) -> np.ndarray:
+def _interval_index(V: "Vars", N: int, nq: int, nj: int, nc: int, K: int, n_extra: int) -> np.ndarray:
     off = {name: o for name, (o, _) in V.parts.items()}
     rows = []
     for k in range(N):
@@ -200,7 +195,7 @@ def _interval_index(V: "Vars", N: int, nq: int, nj: int, nc: int, K: int) -> np.
             off["q"] + (k + 1) * nq + np.arange(nq), off["qd"] + (k + 1) * nq + np.arange(nq),
             off["u"] + k * nj + np.arange(nj), off["fn"] + k * nc + np.arange(nc),
             off["beta"] + k * nc * K + np.arange(nc * K), off["gamma"] + k * nc + np.arange(nc),
-            [off["h"] + k], [off["eps"]]]))
+            [off["h"] + k], [off["eps"]], off["acc"] + k * n_extra + np.arange(n_extra)]))
     return np.array(rows, dtype=np.int64)
 
 
@@ -248,15 +243,46 @@ def initial_pose(m: Morphology, dyn: Dynamics) -> np.ndarray:
     return q
 
 
+def _local_layout(nq: int, nj: int, nc: int, K: int, n_extra: int) -> list[tuple[str, int]]:
+    return [("xa", 2 * nq), ("xb", 2 * nq), ("u", nj), ("fn", nc), ("beta", nc * K), ("gamma", nc), ("h", 1),
+            ("eps", 1), ("acc", n_extra)]
+
+
+def interval_symbols(m: Morphology, dyn: Dynamics, s: PlanSettings, sc: Scales, dirs: np.ndarray,
+                     trans: Transcription) -> tuple[ca.SX, IntervalSymbols]:
+    """(loc, symbols): one interval's local variable vector and its named parts."""
+    lay = dyn.layout
+    nq, nj, nc, K = lay.nq, lay.nj, len(m.contacts), len(dirs)
+    local = _local_layout(nq, nj, nc, K, trans.n_extra(nq))
+    loc = ca.SX.sym("loc", sum(n for _, n in local))
+    lv, o = {}, 0
+    for name, n in local:
+        lv[name] = loc[o:o + n]
+        o += n
+    x = IntervalSymbols(
+        qk=lv["xa"][:nq], vk=lv["xa"][nq:], qk1=lv["xb"][:nq], vk1=lv["xb"][nq:], u=lv["u"], fn=lv["fn"],
+        beta=ca.reshape(lv["beta"], K, nc), gamma=lv["gamma"], h=lv["h"][0], eps=lv["eps"][0], extra=lv["acc"],
+        settings=s, dyn=dyn, trans=trans, mg=sc.mg, length=sc.length, tau_max=sc.tau_max, dirs=dirs,
+        inv_row=1.0 / row_scales(lay, dyn.sliders, sc.mg, sc.length))
+    return loc, x
+
+
+def plan_scales(m: Morphology, dyn: Dynamics, q_init: np.ndarray) -> Scales:
+    jmap = {j.name: j for j in m.joints}
+    tau_max = np.array([jmap[n].effort for n in dyn.layout.joint_names], dtype=float)
+    return Scales(mg=m.total_mass * GRAVITY, length=characteristic_length(m, dyn, q_init), tau_max=tau_max)
+
+
 def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
+    """The whole NLP: every interval's rows (``planner.constraints``), the task's rows, bounds, cost."""
     lay = dyn.layout
     N, nq, nj, nc = s.nodes, lay.nq, lay.nj, len(m.contacts)
+    trans = get_transcription(s.integrator)
     dirs = friction_directions(s.mode, s.friction_directions)
     K = len(dirs)
     q_init = initial_pose(m, dyn)
-    jmap = {j.name: j for j in m.joints}
-    tau_max = np.array([jmap[n].effort for n in lay.joint_names], dtype=float)
-    sc = Scales(mg=m.total_mass * GRAVITY, length=characteristic_length(m, dyn, q_init), tau_max=tau_max)
+    sc = plan_scales(m, dyn, q_init)
+    n_extra = trans.n_extra(nq)
 
     V = Vars()
     V.add("q", (N + 1, nq))
@@ -267,6 +293,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     V.add("gamma", (N, nc))
     V.add("h", (N,))
     V.add("eps", (1,))
+    V.add("acc", (N, n_extra))
     w = ca.SX.sym("w", V.n)
 
     def mat(name):
@@ -277,76 +304,20 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         cols = size // rows
         return ca.reshape(flat, cols, rows).T  # row-major rows x cols
 
-    Q, QD, U, FN, GAM, H = mat("q"), mat("qd"), mat("u"), mat("fn"), mat("gamma"), w[V.slice("h")]
-    BETA = mat("beta")  # N x (nc*K), row-major over (c, d)
-    eps = w[V.slice("eps")][0]
-
-    inv_row = ca.DM(1.0 / row_scales(lay, dyn.sliders, sc.mg, sc.length))
-    backward = s.integrator in ("backward", "trapezoidal")
-    midpoint = s.integrator == "midpoint"
-    tau_dm = ca.DM(tau_max)
-    D2 = ca.DM(dirs)  # K x 2
+    Q, QD, U, H = mat("q"), mat("qd"), mat("u"), w[V.slice("h")]
+    tau_dm = ca.DM(sc.tau_max)
 
     # ---- one interval's rows, as a function of its own variables ---------------------------------
-    local = [("xa", 2 * nq), ("xb", 2 * nq), ("u", nj), ("fn", nc), ("beta", nc * K), ("gamma", nc), ("h", 1),
-             ("eps", 1)]
-    loc = ca.SX.sym("loc", sum(n for _, n in local))
-    lv, o = {}, 0
-    for name, n in local:
-        lv[name] = loc[o:o + n]
-        o += n
-    qk, vk = lv["xa"][:nq], lv["xa"][nq:]
-    qk1, vk1 = lv["xb"][:nq], lv["xb"][nq:]
+    loc, xs = interval_symbols(m, dyn, s, sc, dirs, trans)
     rows_k, lo_k, hi_k, group_k = [], [], [], []
-
-    def add(name, expr, lo, hi):
-        expr = ca.vec(expr)
-        n = int(expr.shape[0])
-        rows_k.append(expr)
-        lo_k.append(np.broadcast_to(lo, (n,)).astype(float))
-        hi_k.append(np.broadcast_to(hi, (n,)).astype(float))
-        group_k.extend([name] * n)
-
-    qj, vj = (qk1, vk1) if backward else (qk, vk)
-    if midpoint:
-        qj, vj = 0.5 * (qk + qk1), 0.5 * (vk + vk1)
-    dt = lv["h"][0] * s.hm
-    eps_l = lv["eps"][0]
-    if s.integrator in ("trapezoidal", "midpoint"):
-        add("integration", qk1 - qk - dt * 0.5 * (vk + vk1), 0.0, 0.0)
-    else:
-        add("integration", qk1 - qk - dt * vj, 0.0, 0.0)
-    tau = tau_dm * lv["u"]
-    fn = lv["fn"]                                        # nc
-    beta = ca.reshape(lv["beta"], K, nc)                 # K x nc (column c = contact c)
-    ft = ca.mtimes(D2.T, beta)                           # 2 x nc tangential force (body weights)
-    if s.mode == "sagittal":
-        F = ca.vertcat(ft[0, :], ca.DM.zeros(1, nc), fn.T) * sc.mg
-    else:
-        F = ca.vertcat(ft, fn.T) * sc.mg
-    r = dyn.id_residual(qj, vj, (vk1 - vk) / dt, tau, F)
-    add("dynamics", inv_row * r, 0.0, 0.0)
-    # no joint and not the base's centre of mass below the ground; with the contacts above it too, no
-    # limb segment is
-    add("clearance", dyn.clearance_points(qk1)[2, :].T, 0.0, np.inf)
-    if nc:
-        P, P0 = dyn.contact_pos(qk1), dyn.contact_pos(qk)
-        # slip over the step, from the contact positions themselves (not J qd at a node), so a sticking
-        # foot really stays put between nodes
-        vel = (P - P0) / dt
-        z = P[2, :].T
-        add("height", z, 0.0, np.inf)
-        add("complementarity", z * fn - eps_l, -np.inf, 0.0)
-        cone = s.mu * fn - ca.sum1(beta).T
-        add("cone", cone, 0.0, np.inf)
-        gam = lv["gamma"]
-        add("complementarity", cone * gam - eps_l, -np.inf, 0.0)
-        vt = vel[0:2, :] if s.mode == "3d" else ca.vertcat(vel[0, :], ca.DM.zeros(1, nc))
-        slide = ca.repmat(gam.T, K, 1) + ca.mtimes(D2, vt)   # K x nc, each >= 0
-        add("slide", slide, 0.0, np.inf)
-        add("complementarity", beta * slide - eps_l, -np.inf, 0.0)
-        if s.no_slide:   # gamma >= slip speed (slide rows), so a loaded foot cannot slide
-            add("complementarity", fn * gam - eps_l, -np.inf, 0.0)
+    for family in INTERVAL_FAMILIES:
+        for name, expr, lo, hi in family(xs):
+            expr = ca.vec(expr)
+            n = int(expr.shape[0])
+            rows_k.append(expr)
+            lo_k.append(np.full(n, lo, dtype=float))
+            hi_k.append(np.full(n, hi, dtype=float))
+            group_k.extend([name] * n)
     step = ca.vertcat(*rows_k)
     n_k = int(step.shape[0])
     lam_k = ca.SX.sym("lam", n_k)
@@ -354,7 +325,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         rows=ca.Function("interval_rows", [loc], [step]),
         jac=ca.Function("interval_jac", [loc], [ca.jacobian(step, loc)]),
         hess=ca.Function("interval_hess", [loc, lam_k], [ca.triu(ca.hessian(ca.dot(lam_k, step), loc)[0])]),
-        index=_interval_index(V, N, nq, nj, nc, K))
+        index=_interval_index(V, N, nq, nj, nc, K, n_extra))
 
     g, lbg, ubg = [], [], []
     groups: dict[str, list[int]] = {}
@@ -366,33 +337,41 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         groups.setdefault(name, []).extend(range(i, N * n_k, n_k))
     for name in groups:
         groups[name].sort()
-    rows = [N * n_k]
 
-    def add(name, expr, lo, hi):   # rows outside the intervals (the cycle's periodicity)
-        expr = ca.vec(expr)
-        n = int(expr.shape[0])
-        g.append(expr)
-        lbg.append(np.broadcast_to(lo, (n,)).astype(float))
-        ubg.append(np.broadcast_to(hi, (n,)).astype(float))
-        groups.setdefault(name, []).extend(range(rows[0], rows[0] + n))
-        rows[0] += n
+    # ---- rows outside the intervals: the task's ----------------------------------------------------
+    T = s.hm * ca.sum1(H)
+    row = N * n_k
+    if s.task == "cycle":
+        for name, expr, lo, hi in periodic_rows(Q, QD, T, lay.q_names, s.speed):
+            expr = ca.vec(expr)
+            n = int(expr.shape[0])
+            g.append(expr)
+            lbg.append(np.full(n, lo, dtype=float))
+            ubg.append(np.full(n, hi, dtype=float))
+            groups.setdefault(name, []).extend(range(row, row + n))
+            row += n
 
+    # ---- cost ---------------------------------------------------------------------------------------
     energy = sum(ca.sumsqr(tau_dm * U[k, :].T) * H[k] * s.hm for k in range(N))
     reg = sum(ca.sumsqr(U[k, :]) for k in range(N)) / N
-
-    iq = {n: i for i, n in enumerate(lay.q_names)}
-    T = s.hm * ca.sum1(H)
-    if s.task == "cycle":
-        for n, i in iq.items():
-            if n == "base_x":
-                add("periodic", Q[N, i] - Q[0, i] - s.speed * T, 0.0, 0.0)
-            else:
-                add("periodic", Q[N, i] - Q[0, i], 0.0, 0.0)
-        add("periodic", (QD[N, :] - QD[0, :]).T, 0.0, 0.0)
     smooth = sum(ca.sumsqr(U[k + 1, :] - U[k, :]) for k in range(N - 1)) / N if s.smooth_weight else 0
+    eps = w[V.slice("eps")][0]
     f = s.eps_weight * eps + s.reg_weight * reg + s.smooth_weight * smooth
 
-    # ---- bounds --------------------------------------------------------------------------------
+    lb, ub = variable_bounds(m, dyn, s, V, q_init)
+    return NLP(settings=s, dyn=dyn, scales=sc, vars=V, w=w, f=f, g=ca.vertcat(*g),
+               lbw=V.pack(lb), ubw=V.pack(ub), lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), q_init=q_init,
+               dirs=dirs, energy_expr=energy, groups=groups, interval=interval, n_interval_rows=N * n_k,
+               transcription=trans)
+
+
+def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_init: np.ndarray):
+    """(lower, upper) per variable: joint position and rate limits, the base's height band and pitch
+    range, torque within its limit, normal force up to ``max_grf`` body weights, the step-scale band,
+    and the task's fixed ends."""
+    lay = dyn.layout
+    N = s.nodes
+    jmap = {j.name: j for j in m.joints}
     lb = {n: np.full(shape, -np.inf) for n, (_, shape) in V.parts.items()}
     ub = {n: np.full(shape, np.inf) for n, (_, shape) in V.parts.items()}
     for i, n in enumerate(lay.joint_names):
@@ -402,6 +381,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         lb["q"][:, lay.n_base + i], ub["q"][:, lay.n_base + i] = lo, hi
         vmax = jt.velocity if math.isfinite(jt.velocity) else VEL_CAP
         lb["qd"][:, lay.n_base + i], ub["qd"][:, lay.n_base + i] = -vmax, vmax
+    iq = {n: i for i, n in enumerate(lay.q_names)}
     z0 = q_init[iq["base_z"]]
     lb["q"][:, iq["base_z"]] = z0 - s.height_band
     ub["q"][:, iq["base_z"]] = z0 + s.height_band
@@ -416,9 +396,10 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         if n in iq:
             lb["qd"][:, iq[n]] = np.maximum(lb["qd"][:, iq[n]], -VEL_CAP)
             ub["qd"][:, iq[n]] = np.minimum(ub["qd"][:, iq[n]], VEL_CAP)
+    cap = s.max_grf if s.max_grf is not None else FN_CAP
     lb["u"][:], ub["u"][:] = -1.0, 1.0
-    lb["fn"][:], ub["fn"][:] = 0.0, 20.0
-    lb["beta"][:], ub["beta"][:] = 0.0, 20.0 * s.mu
+    lb["fn"][:], ub["fn"][:] = 0.0, cap
+    lb["beta"][:], ub["beta"][:] = 0.0, cap * s.mu
     lb["gamma"][:], ub["gamma"][:] = 0.0, VEL_CAP
     lb["h"][:], ub["h"][:] = s.h_min, s.h_max
     lb["eps"][:], ub["eps"][:] = 0.0, 1.0
@@ -438,7 +419,4 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
                 raise PlannerInputError(f"--period {s.period}: with {N} nodes of {s.hm} s the period must lie in "
                                         f"[{N * s.hm * s.h_min:.3g}, {N * s.hm * s.h_max:.3g}] s")
             lb["h"][:] = ub["h"][:] = hfix
-    lbw, ubw = V.pack(lb), V.pack(ub)
-    return NLP(settings=s, dyn=dyn, scales=sc, vars=V, w=w, f=f, g=ca.vertcat(*g),
-               lbw=lbw, ubw=ubw, lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), q_init=q_init, dirs=dirs,
-               energy_expr=energy, groups=groups, interval=interval, n_interval_rows=N * n_k)
+    return lb, ub

@@ -7,6 +7,7 @@ import numpy as np
 
 from planner.dynamics import GRAVITY, Dynamics
 from planner.nlp import row_scales
+from planner.transcription import Transcription, get_transcription
 from planner.trajectory import Trajectory
 
 TOLERANCES = {
@@ -74,17 +75,8 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
     row_scale = row_scales(lay, dyn.sliders, mg, length)
     N = traj.n_intervals
     dt = np.diff(traj.t)
-    dyn_def, int_def = 0.0, 0.0
-    for k in range(N):
-        j = k if integrator == "forward" else k + 1
-        qj, vj = q[j], qd[j]
-        if integrator == "midpoint":
-            qj, vj = 0.5 * (q[k] + q[k + 1]), 0.5 * (qd[k] + qd[k + 1])
-        rate = 0.5 * (qd[k] + qd[k + 1]) if integrator in ("trapezoidal", "midpoint") else qd[j]
-        int_def = max(int_def, float(np.abs(q[k + 1] - q[k] - dt[k] * rate).max()))
-        F = traj.contact_force[k].T  # 3 x nc
-        r = np.array(dyn.id_residual(qj, vj, (qd[k + 1] - qd[k]) / dt[k], tau[k], F)).ravel()
-        dyn_def = max(dyn_def, float(np.abs(r / row_scale).max()))
+    dyn_def, int_def = step_defects(dyn, get_transcription(integrator), q, qd, tau,
+                                    np.transpose(traj.contact_force, (0, 2, 1)), dt, row_scale, length)
     nc = len(traj.contact_names)
     comp = cone = slide = power = stick_slip = 0.0
     events = 0
@@ -128,3 +120,61 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
                      max_friction_cone_violation=cone, max_limit_violation=max(lim, 0.0),
                      max_slip_inside_cone=slide, max_stick_slip=stick_slip, sliding_events=events,
                      max_friction_power=power)
+
+
+def _step_symbols(dyn: Dynamics, trans: Transcription, nq: int, nj: int, nc: int, row_scale: np.ndarray,
+                  length: float):
+    """(e, p, dynamics rows, integration rows): one interval's rows with parameters
+    p = (q_k, v_k, q_k+1, v_k+1, tau, F flat, dt)."""
+    import casadi as ca
+
+    qk, vk, qk1, vk1 = (ca.SX.sym(n, nq) for n in ("qk", "vk", "qk1", "vk1"))
+    e, tt, ff, h = ca.SX.sym("e", trans.n_extra(nq)), ca.SX.sym("tau", nj), ca.SX.sym("F", 3, nc), ca.SX.sym("dt")
+    acc = 9.81 / length
+    inv = ca.DM(1.0 / row_scale)
+    dyn_rows = ca.vertcat(*[inv * dyn.id_residual(st.q, st.v, st.a, tt, ff)
+                            for st in trans.stages(qk, vk, qk1, vk1, e, h, acc)])
+    integ = trans.integration(qk, vk, qk1, vk1, e, h, acc)
+    return e, ca.vertcat(qk, vk, qk1, vk1, tt, ca.vec(ff), h), dyn_rows, trans.internal(qk, vk, e, h, acc), integ
+
+
+def _params(q, qd, tau, F, dt) -> np.ndarray:
+    N = len(dt)
+    Fflat = F.transpose(0, 2, 1).reshape(N, -1) if F.shape[2] else np.zeros((N, 0))
+    return np.column_stack([q[:-1], qd[:-1], q[1:], qd[1:], tau, Fflat, dt]).T
+
+
+def stage_accelerations(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
+                        F: np.ndarray, dt: np.ndarray, length: float) -> np.ndarray:
+    """(n_extra, N) the transcription's extra variables of every interval, solved (Newton) from the stage
+    dynamics given node k, the interval's torque and its force (F (N, 3, nc) world N)."""
+    import casadi as ca
+
+    nq, N = q.shape[1], len(dt)
+    ne = trans.n_extra(nq)
+    if not ne:
+        return np.zeros((0, N))
+    mg = 1.0  # the rows are zero at the root whatever their scale
+    e, p, dyn_rows, internal, _ = _step_symbols(dyn, trans, nq, tau.shape[1], F.shape[2], np.ones(nq) * mg, length)
+    rf = ca.rootfinder("stage_acc", "newton", ca.Function("stage_dynamics", [e, p], [ca.vertcat(internal, dyn_rows)]),
+                       {"abstol": 1e-10, "max_iter": 50, "error_on_fail": False})
+    acc = 9.81 / length
+    E0 = np.column_stack([trans.extra_guess(q[k], qd[k], q[k + 1], qd[k + 1], dt[k], acc) for k in range(N)])
+    return np.array(rf.map(N)(E0, _params(q, qd, tau, F, dt)))
+
+
+def step_defects(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
+                 F: np.ndarray, dt: np.ndarray, row_scale: np.ndarray, length: float) -> tuple[float, float]:
+    """(max scaled dynamics defect, max integration defect) of the nodes under ``trans``.
+
+    q, qd (N+1, nq); tau (N, nj); F (N, 3, nc) world N; dt (N,). The Euler family has no hidden
+    variables: both rows are evaluated at the nodes. A collocation's stage accelerations are not in the
+    saved plan: they are solved from the stage dynamics (Newton) given node k, its torque and force,
+    so its dynamics hold exactly and the integration rows (m, rad, m/s, rad/s) measure the plan."""
+    import casadi as ca
+
+    nq, N = q.shape[1], len(dt)
+    e, p, dyn_rows, internal, integ = _step_symbols(dyn, trans, nq, tau.shape[1], F.shape[2], row_scale, length)
+    E = stage_accelerations(dyn, trans, q, qd, tau, F, dt, length)
+    D, I = ca.Function("rows", [e, p], [dyn_rows, ca.vertcat(integ, internal)]).map(N)(E, _params(q, qd, tau, F, dt))
+    return float(np.abs(np.array(D)).max()), float(np.abs(np.array(I)).max())

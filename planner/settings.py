@@ -13,9 +13,11 @@ class PlanSettings:
 
     task: ``reach`` (start at rest in the initial pose, end with base x >= ``distance``) or
     ``cycle`` (periodic gait: final state = initial state except base x, which advances by
-    ``speed`` x period). ``integrator``: ``backward`` Euler (default: the contact force of a step
-    acts against the height and velocity at its end, the usual time-stepping that lets an impact
-    stop a foot within one step) or ``forward`` Euler (the method's paper).
+    ``speed`` x period). ``integrator``: the transcription of each interval (planner.transcription):
+    ``radau3`` (default: Radau IIA collocation, order 5, so each step is the continuous motion under its
+    held torque and force), ``radau2``, ``gauss2``, ``hermite_simpson``, ``midpoint``, ``backward``
+    Euler (the first round's), ``trapezoidal`` or ``forward`` Euler (the method's paper). ``max_grf``
+    bounds each contact's normal force in body weights (animals and robots take about 2-3).
     """
 
     task: str = "reach"
@@ -30,7 +32,9 @@ class PlanSettings:
     friction_directions: int = 10
     mode: str = "sagittal"
     height_band: float = 0.4
-    integrator: str = "backward"
+    integrator: str = "radau3"             # a name of planner.transcription.TRANSCRIPTIONS
+    coarse_integrator: str | None = "backward"   # the coarse stage's transcription (None: as the fine one)
+    max_grf: float | None = 3.0            # body weights: peak normal force of any one contact (None: 20)
     energy_stage: bool = False
     coarse_factor: int = 3                 # solve N/coarse_factor nodes first; 1 = no coarse stage
     coarse_tol: float = 1e-4               # IPOPT tol of the coarse stage (it only seeds the fine one)
@@ -61,8 +65,12 @@ class PlanSettings:
             bad("task", "must be reach or cycle")
         if self.mode not in ("sagittal", "3d"):
             bad("mode", "must be sagittal or 3d")
-        if self.integrator not in ("backward", "forward", "trapezoidal", "midpoint"):
-            bad("integrator", "must be backward, forward, trapezoidal or midpoint")
+        from planner.transcription import TRANSCRIPTIONS
+        for name in ("integrator", "coarse_integrator"):
+            if getattr(self, name) is not None and getattr(self, name) not in TRANSCRIPTIONS:
+                bad(name, "must be one of " + ", ".join(TRANSCRIPTIONS))
+        if self.max_grf is not None and not (math.isfinite(self.max_grf) and self.max_grf > 0):
+            bad("max_grf", "must be a positive number of body weights")
         if not (isinstance(self.nodes, int) and 4 <= self.nodes <= 5000):
             bad("nodes", "must be an integer from 4 to 5000")
         for name in ("hm", "mu", "height_band"):

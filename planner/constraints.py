@@ -1,0 +1,133 @@
+"""The NLP's constraint families, one named function each, on one interval's local symbols.
+
+Each family returns rows as ``(group, expr, lower, upper)``; ``planner.nlp`` stacks them into the
+interval's rows (derived once and evaluated per interval) and sums the groups into report-friendly
+index lists. Units: forces in body weights (m g), dynamics rows divided by m g (force rows) or m g L
+(torque rows), so complementarity products are in body-weight metres and eps is too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.dynamics import Dynamics
+from planner.settings import PlanSettings
+from planner.transcription import Transcription
+
+Row = tuple[str, ca.SX, float, float]
+
+
+@dataclass(frozen=True)
+class IntervalSymbols:
+    """One interval's local variables (SX) and what its rows need to know."""
+
+    qk: ca.SX
+    vk: ca.SX
+    qk1: ca.SX
+    vk1: ca.SX
+    u: ca.SX            # nj, torque / tau_max
+    fn: ca.SX           # nc, normal force, body weights
+    beta: ca.SX         # K x nc friction along each direction, body weights
+    gamma: ca.SX        # nc sliding-speed slack, m/s
+    h: ca.SX            # step scale: dt = h hm
+    eps: ca.SX          # the complementarity relaxation, body-weight metres
+    extra: ca.SX        # the transcription's extra variables (stage accelerations)
+    settings: PlanSettings
+    dyn: Dynamics
+    trans: Transcription
+    mg: float
+    length: float
+    tau_max: np.ndarray
+    dirs: np.ndarray    # K x 2 unit tangential directions
+    inv_row: np.ndarray  # 1 / dynamics row scale, nq
+
+    @property
+    def dt(self):
+        return self.h * self.settings.hm
+
+    @property
+    def acc_scale(self) -> float:
+        """Accelerations per unit of the extra variables: g / L."""
+        return 9.81 / self.length
+
+    def world_force(self) -> ca.SX:
+        """3 x nc contact forces in N (the sagittal model has no y component)."""
+        nc = self.fn.shape[0]
+        ft = ca.mtimes(ca.DM(self.dirs).T, self.beta)          # 2 x nc
+        y = ft[1, :] if self.settings.mode == "3d" else ca.DM.zeros(1, nc)
+        return ca.vertcat(ft[0, :], y, self.fn.T) * self.mg
+
+    def stages(self):
+        return self.trans.stages(self.qk, self.vk, self.qk1, self.vk1, self.extra, self.dt, self.acc_scale)
+
+
+def integration_rows(x: IntervalSymbols) -> list[Row]:
+    """Node k+1 from node k by the transcription's quadrature, and its lifted stage states."""
+    return [("integration", x.trans.integration(x.qk, x.vk, x.qk1, x.vk1, x.extra, x.dt, x.acc_scale), 0.0, 0.0),
+            ("integration", x.trans.internal(x.qk, x.vk, x.extra, x.dt, x.acc_scale), 0.0, 0.0)]
+
+
+def dynamics_rows(x: IntervalSymbols) -> list[Row]:
+    """Equations of motion in inverse-dynamics form at every stage, with the interval's torque and force:
+    M(q) qdd + h(q, qd) + D qd - S tau - J(q)^T F = 0, scaled by 1 / (m g) or 1 / (m g L)."""
+    tau = ca.DM(x.tau_max) * x.u
+    F = x.world_force()
+    inv = ca.DM(x.inv_row)
+    return [("dynamics", inv * x.dyn.id_residual(st.q, st.v, st.a, tau, F), 0.0, 0.0) for st in x.stages()]
+
+
+def clearance_rows(x: IntervalSymbols) -> list[Row]:
+    """No joint and not the base's centre of mass below the ground at node k+1 (with the contacts above
+    it too, no limb segment is)."""
+    return [("clearance", x.dyn.clearance_points(x.qk1)[2, :].T, 0.0, np.inf)]
+
+
+def contact_rows(x: IntervalSymbols) -> list[Row]:
+    """Contacts above the ground at node k+1 and at every interior stage; a contact carries normal force
+    only when it touches the ground at node k+1: z F_z <= eps (relaxed complementarity)."""
+    if not x.fn.shape[0]:
+        return []
+    z = x.dyn.contact_pos(x.qk1)[2, :].T
+    rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * x.fn - x.eps, -np.inf, 0.0)]
+    for st in x.stages():
+        if 0.0 < st.c < 1.0:
+            rows.append(("height", x.dyn.contact_pos(st.q)[2, :].T, 0.0, np.inf))
+    return rows
+
+
+def friction_rows(x: IntervalSymbols) -> list[Row]:
+    """Polyhedral friction cone with sliding complementarity (Posa et al. 2014, Stewart-Trinkle):
+
+    cone mu F_z - sum_d beta_d >= 0 with (cone) gamma <= eps; slide gamma + d . v_t >= 0 with
+    beta_d (gamma + d . v_t) <= eps, v_t the contact's slip over the step from its positions at the two
+    nodes. So a loaded contact that slides has its force on the cone's boundary, against the slip.
+    ``no_slide``: also F_z gamma <= eps, so a loaded contact sticks."""
+    nc = x.fn.shape[0]
+    if not nc:
+        return []
+    s, D = x.settings, ca.DM(x.dirs)
+    K = x.dirs.shape[0]
+    vel = (x.dyn.contact_pos(x.qk1) - x.dyn.contact_pos(x.qk)) / x.dt
+    vt = vel[0:2, :] if s.mode == "3d" else ca.vertcat(vel[0, :], ca.DM.zeros(1, nc))
+    cone = s.mu * x.fn - ca.sum1(x.beta).T
+    slide = ca.repmat(x.gamma.T, K, 1) + ca.mtimes(D, vt)     # K x nc
+    rows: list[Row] = [("cone", cone, 0.0, np.inf), ("complementarity", cone * x.gamma - x.eps, -np.inf, 0.0),
+                       ("slide", slide, 0.0, np.inf), ("complementarity", x.beta * slide - x.eps, -np.inf, 0.0)]
+    if s.no_slide:
+        rows.append(("complementarity", x.fn * x.gamma - x.eps, -np.inf, 0.0))
+    return rows
+
+
+INTERVAL_FAMILIES = (integration_rows, dynamics_rows, clearance_rows, contact_rows, friction_rows)
+
+
+def periodic_rows(Q, QD, T, q_names, speed: float) -> list[Row]:
+    """A loopable cycle: the last node equals the first, except base x, which advances by speed x T."""
+    N = Q.shape[0] - 1
+    rows: list[Row] = []
+    for i, n in enumerate(q_names):
+        rows.append(("periodic", Q[N, i] - Q[0, i] - (speed * T if n == "base_x" else 0), 0.0, 0.0))
+    rows.append(("periodic", (QD[N, :] - QD[0, :]).T, 0.0, 0.0))
+    return rows
