@@ -8,6 +8,7 @@ from gaitforge import exitcodes
 from planner.errors import PlannerInputError
 from planner.plan import plan
 from planner.settings import PlanSettings
+from planner.transcription import TRANSCRIPTIONS
 from planner.trajectory import Trajectory, TrajectoryFileError
 from urdf_io import MorphologyError, load_character
 
@@ -35,9 +36,11 @@ def register(sub) -> None:
                    help="base pitch (and roll in 3d) kept within +- this of the start, rad (default 0.5)")
     p.add_argument("--guess", choices=["gait", "still"], default="gait",
                    help="initial guess: legs swinging in alternation (default) or the pose held still")
-    p.add_argument("--integrator", choices=["backward", "forward", "trapezoidal", "midpoint"], default="backward",
-                   help="backward Euler (default), forward Euler (the method), trapezoidal positions, "
-                   "or implicit midpoint (second order)")
+    p.add_argument("--integrator", choices=list(TRANSCRIPTIONS), default=None,
+                   help="transcription of each step: radau3 (default: Radau IIA collocation, order 5), radau2, "
+                   "gauss2, hermite_simpson, midpoint, backward (Euler), trapezoidal, forward (the method's paper)")
+    p.add_argument("--max-grf", type=float, metavar="BW",
+                   help="peak normal force of any one contact, in body weights (default from the character, 3)")
     p.add_argument("--smooth", type=float, default=0.0, metavar="W",
                    help="penalise torque changes between steps with weight W (e.g. 0.1): less chatter, "
                         "lower cost of transport, about 1.3x solve time")
@@ -70,7 +73,9 @@ def settings_from_args(m, args) -> PlanSettings:
         friction_directions=args.friction_directions if args.friction_directions is not None else d.friction_directions,
         mode=args.plane or d.plane,
         height_band=args.height_band if args.height_band is not None else d.height_band,
-        smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess, integrator=args.integrator, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
+        smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
+        integrator=args.integrator or PlanSettings.integrator,
+        max_grf=args.max_grf if args.max_grf is not None else d.max_grf, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose).validate()
 
 

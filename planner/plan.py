@@ -12,7 +12,8 @@ import numpy as np
 
 from planner.dynamics import Dynamics, base_position, base_rotation, get_dynamics, quat_wxyz
 from planner.errors import ImpossibleTaskError, WarmStartError
-from planner.guess import default_guess, gait_guess, resample, settle_contacts
+from planner.gains import Gains
+from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
 from planner.nlp import NLP, build_nlp
 from planner.residuals import TOLERANCES, compute_residuals
@@ -29,6 +30,7 @@ class PlanResult:
     interrupted: bool
     status: str
     out_dir: Path | None
+    gains: Gains | None = None         # the plan's feedback law (None when interrupted)
 
 
 def _log(msg: str, quiet: bool) -> None:
@@ -150,8 +152,8 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
             beta[k, c, d] = max(proj[d], 0.0)
             gamma[k, c] = max(0.0, float(np.max(-(dirs @ v[c, :2]))))
     h = np.clip(np.diff(traj.t) / s.hm, s.h_min, s.h_max)
-    return {"q": q, "qd": qd, "u": np.clip(u, -1, 1), "fn": fn, "beta": beta, "gamma": gamma, "h": h,
-            "eps": np.array([0.01])}
+    return fill_extra({"q": q, "qd": qd, "u": np.clip(u, -1, 1), "fn": fn, "beta": beta, "gamma": gamma, "h": h,
+                       "eps": np.array([0.01])}, nlp)
 
 
 def _guess(nlp: NLP, m: Morphology) -> dict:
@@ -163,7 +165,7 @@ def _coarse_settings(s: PlanSettings) -> PlanSettings | None:
         return None
     n = max(4, s.nodes // s.coarse_factor)
     return s.with_(nodes=n, hm=s.hm * s.nodes / n, tol=s.coarse_tol, constr_viol_tol=s.coarse_constr_viol_tol,
-                   mumps_pivot_order=7)
+                   mumps_pivot_order=7, integrator=s.coarse_integrator or s.integrator)
 
 
 def effort_energy(traj: Trajectory) -> float:
@@ -294,13 +296,27 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
         "effort_energy": effort_energy(traj),
         "mass_kg": m.total_mass,
     }
+    gains = None
+    if not interrupted:
+        from planner.feedback import LQRWeights, lqr_gains
+
+        t0 = time.perf_counter()
+        gains, lin = lqr_gains(traj, dyn, s.integrator, nlp.scales.length)
+        report["feedback"] = {"file": "gains.npz", "law": "finite-horizon discrete LQR on the plan's transcription"
+                              + (" (periodic)" if s.task == "cycle" else ""),
+                              "weights": LQRWeights().__dict__, "linearisation_residual": lin.max_residual,
+                              "max_gain": float(np.abs(gains.K).max()), "wall_s": time.perf_counter() - t0}
     if out is not None:
         traj.save(out / "trajectory.npz")
+        if gains is not None:
+            gains.save(out / "gains.npz")
+        elif (out / "gains.npz").exists():
+            (out / "gains.npz").unlink()      # a stale law of an earlier plan must not pass for this one's
         tmp = out / "report.json.part"
         tmp.write_text(json.dumps(_strict_json(report), indent=2, default=_json_default, allow_nan=False))
         tmp.replace(out / "report.json")
     return PlanResult(trajectory=traj, report=report, converged=converged, interrupted=bool(interrupted),
-                      status=status, out_dir=out)
+                      status=status, out_dir=out, gains=gains)
 
 
 def _strict_json(o):

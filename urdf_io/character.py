@@ -40,7 +40,7 @@ CONTACT_KEYS = {"link", "point", "name"}
 JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
-                  "nodes": int, "hm": float, "friction_directions": int}
+                  "nodes": int, "hm": float, "friction_directions": int, "max_grf": float}
 
 
 def characters_dir() -> Path:

@@ -69,7 +69,8 @@ class PlanningDefaults:
     """Planning defaults from the character file; the command line overrides them. ``plane``
     sagittal | 3d; ``height_band`` m about the initial base height; ``mu`` friction coefficient;
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
-    scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d."""
+    scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
+    the peak normal force of one contact, body weights."""
 
     plane: str = "sagittal"
     height_band: float = 0.4
@@ -79,6 +80,7 @@ class PlanningDefaults:
     nodes: int = 150
     hm: float = 0.02
     friction_directions: int = 10
+    max_grf: float = 3.0               # body weights: peak normal force of any one contact
 
 
 @dataclass(frozen=True)

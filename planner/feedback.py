@@ -1,0 +1,174 @@
+"""A feedback law with every plan: finite-horizon discrete LQR on the plan's own transcription.
+
+Each interval k of a plan is a discrete map x_k+1 = Phi_k(x_k, u_k) defined implicitly by the same
+rows the planner solved (``planner.transcription``: integration and the dynamics at every stage), with
+the interval's contacts as the plan has them: a contact loaded in the plan (normal force above
+``LOADED`` body weights) keeps touching the ground at the end of the step and slips exactly as planned
+(its force becomes an unknown, a Lagrange multiplier); the others keep their planned (zero) force.
+The implicit function theorem on G(z; x_k, u_k) = 0, z = (x_k+1, stage accelerations, contact
+forces), gives A_k = dx_k+1/dx_k and B_k = dx_k+1/du_k exactly from CasADi's Jacobians; a backward
+Riccati recursion gives the gains (for a loopable cycle, iterated over periods until periodic).
+
+Weights are relative to the character: positions in units of ``pos_scale`` L (translation) or
+``angle_scale`` rad, rates in those units per sqrt(L / g), torques by their limits (``r_weight``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from planner.dynamics import GRAVITY, Dynamics
+from planner.gains import Gains
+from planner.residuals import layout_columns
+from planner.trajectory import Trajectory
+from planner.transcription import Transcription, get_transcription
+
+LOADED = 0.02          # body weights: a contact carrying more than this is pinned in the linearisation
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    """State and torque weights of the LQR, relative to the character (m, L, torque limits)."""
+
+    pos_scale: float = 0.05        # translation error that costs as much as ...
+    angle_scale: float = 0.05      # ... this angle error (rad) and ...
+    rate_scale: float = 0.5        # ... these rates, in the position units per sqrt(L/g)
+    base_x_weight: float = 0.1     # the forward position matters less than posture
+    r_weight: float = 1.0          # torque weight: (tau / tau_max)^2 against a unit state cost
+    terminal: float = 10.0         # terminal state weight, in stage weights (reach tasks)
+    periods: int = 4               # loopable cycles: backward passes over the period
+
+
+@dataclass(frozen=True, eq=False)
+class Linearisation:
+    """A_k (N, nx, nx), B_k (N, nx, nu) of the plan's discrete steps and how well G = 0 held there."""
+
+    A: np.ndarray
+    B: np.ndarray
+    max_residual: float            # largest |G| at the plan (scaled rows): the plan really is a step
+
+
+def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: float, length: float,
+                   row_scale: np.ndarray):
+    """The implicit step G(z, x_k, u, p) as a CasADi Function with its Jacobians, for a pinned-contact mask."""
+    lay = dyn.layout
+    nq, nj = lay.nq, lay.nj
+    ne = trans.n_extra(nq)
+    d = 3 if mode == "3d" else 2
+    acc = GRAVITY / length
+    qk, vk, qk1, vk1 = (ca.SX.sym(n, nq) for n in ("qk", "vk", "qk1", "vk1"))
+    e = ca.SX.sym("e", ne)
+    lam = ca.SX.sym("lam", d, nc)              # forces of pinned contacts, body weights
+    tau = ca.SX.sym("tau", nj)
+    Fp = ca.SX.sym("Fp", 3, nc)                # planned force of every contact, N
+    pin = ca.SX.sym("pin", nc)                 # 1: pinned, 0: planned force kept
+    zt = ca.SX.sym("zt", nc)                   # planned end height of each contact
+    slip = ca.SX.sym("slip", 2, nc)            # planned tangential displacement over the step
+    h = ca.SX.sym("dt")
+    if mode == "3d":
+        Fl = lam * mg
+    else:
+        Fl = ca.vertcat(lam[0, :], ca.DM.zeros(1, nc), lam[1, :]) * mg
+    F = Fl * ca.repmat(pin.T, 3, 1) + Fp * ca.repmat(1 - pin.T, 3, 1)
+    inv = ca.DM(1.0 / row_scale)
+    rows = [trans.integration(qk, vk, qk1, vk1, e, h, acc), trans.internal(qk, vk, e, h, acc)]
+    rows += [inv * dyn.id_residual(st.q, st.v, st.a, tau, F) for st in trans.stages(qk, vk, qk1, vk1, e, h, acc)]
+    P0, P1 = dyn.contact_pos(qk), dyn.contact_pos(qk1)
+    tang = (P1[0:2, :] - P0[0:2, :] - slip) / length
+    normal = (P1[2, :] - zt.T) / length
+    pin_rows = ca.vertcat(tang, normal) if mode == "3d" else ca.vertcat(tang[0, :], normal)
+    # unpinned contacts: their multiplier rows read lam = 0, so the system stays square
+    rows.append(ca.vec(pin_rows * ca.repmat(pin.T, d, 1) + lam * ca.repmat(1 - pin.T, d, 1)))
+    G = ca.vertcat(*rows)
+    z = ca.vertcat(qk1, vk1, e, ca.vec(lam))
+    x = ca.vertcat(qk, vk)
+    p = ca.vertcat(ca.vec(Fp), pin, zt, ca.vec(slip), h)
+    return ca.Function("lin", [z, x, tau, p], [G, ca.jacobian(G, z), ca.jacobian(G, x), ca.jacobian(G, tau)]), ne, d
+
+
+def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -> Linearisation:
+    """A_k, B_k of every step of ``traj`` under its own transcription (see the module docstring)."""
+    from planner.nlp import row_scales
+    from planner.residuals import stage_accelerations
+
+    lay = dyn.layout
+    trans = get_transcription(integrator)
+    nq, nj, nc = lay.nq, lay.nj, len(traj.contact_names)
+    mg = traj.mass * GRAVITY
+    row_scale = row_scales(lay, dyn.sliders, mg, length)
+    fun, ne, d = _symbolic_step(dyn, trans, nc, traj.mode, mg, length, row_scale)
+    cols = layout_columns(traj, dyn)
+    q, qd = traj.q[:, cols], traj.qd[:, cols]
+    jc = [list(traj.tau_names).index(n) for n in lay.joint_names]
+    tau = traj.tau[:, jc]
+    N = traj.n_intervals
+    dt = np.diff(traj.t)
+    Fw = np.transpose(traj.contact_force, (0, 2, 1))          # N x 3 x nc
+    E = stage_accelerations(dyn, trans, q, qd, tau, Fw, dt, length)   # ne x N
+    nx = 2 * nq
+    A = np.zeros((N, nx, nx))
+    B = np.zeros((N, nx, nj))
+    worst = 0.0
+    for k in range(N):
+        Fz = Fw[k, 2, :] / mg
+        pin = (Fz > LOADED).astype(float)
+        lam = np.zeros((d, nc))
+        lam[0] = Fw[k, 0] / mg
+        if traj.mode == "3d":
+            lam[1] = Fw[k, 1] / mg
+        lam[-1] = Fz
+        lam *= pin
+        P0 = traj.contact_pos[k].T
+        P1 = traj.contact_pos[k + 1].T
+        p = np.concatenate([Fw[k].T.ravel(), pin, P1[2], (P1[:2] - P0[:2]).T.ravel(), [dt[k]]])
+        z = np.concatenate([q[k + 1], qd[k + 1], E[:, k], lam.T.ravel()])
+        G, Gz, Gx, Gu = (np.array(a) for a in fun(z, np.concatenate([q[k], qd[k]]), tau[k], p))
+        worst = max(worst, float(np.abs(G).max()))
+        sol = np.linalg.lstsq(Gz, -np.hstack([Gx, Gu]), rcond=None)[0]
+        A[k], B[k] = sol[:nx, :nx], sol[:nx, nx:]
+    return Linearisation(A=A, B=B, max_residual=worst)
+
+
+def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
+              weights: LQRWeights = LQRWeights()) -> tuple[Gains, Linearisation]:
+    """The plan's feedback law (``planner.gains.Gains``) and the linearisation it came from."""
+    lin = linearise(traj, dyn, integrator, length)
+    lay = dyn.layout
+    nq, nj = lay.nq, lay.nj
+    cols = layout_columns(traj, dyn)
+    jc = [list(traj.tau_names).index(n) for n in lay.joint_names]
+    tau_max = np.where(np.isfinite(traj.joint_effort_max[jc]) & (traj.joint_effort_max[jc] > 0),
+                       traj.joint_effort_max[jc], np.abs(traj.tau[:, jc]).max(axis=0) + 1.0)
+    qw = np.zeros(nq)
+    tscale = np.sqrt(length / GRAVITY)
+    for i, n in enumerate(lay.q_names):
+        translation = n in ("base_x", "base_y", "base_z") or n in dyn.sliders
+        qw[i] = 1.0 / ((weights.pos_scale * length) if translation else weights.angle_scale) ** 2
+        if n == "base_x":
+            qw[i] *= weights.base_x_weight
+    vw = qw * tscale ** 2 / weights.rate_scale ** 2
+    Q = np.diag(np.concatenate([qw, vw]))
+    R = np.diag(weights.r_weight / tau_max ** 2)
+    N = traj.n_intervals
+    dt = np.diff(traj.t)
+    T = float(traj.t[-1])
+    K = np.zeros((N, nj, 2 * nq))
+    passes = weights.periods if traj.task == "cycle" else 1
+    P = Q * weights.terminal if traj.task != "cycle" else Q
+    for _ in range(passes):
+        for k in range(N - 1, -1, -1):
+            Ak, Bk = lin.A[k], lin.B[k]
+            w = dt[k] / T * N          # stage weights in units of the mean step
+            S = R * w + Bk.T @ P @ Bk
+            Kk = -np.linalg.solve(S, Bk.T @ P @ Ak)
+            P = Q * w + Ak.T @ P @ (Ak + Bk @ Kk)
+            P = 0.5 * (P + P.T)
+            K[k] = Kk
+    x_names = tuple(lay.q_names) + tuple(f"{n}.vel" for n in lay.q_names)
+    g = Gains(t=traj.t.copy(), x_names=x_names,
+              x_ref=np.hstack([traj.q[:, cols], traj.qd[:, cols]]), u_names=tuple(lay.joint_names),
+              u_ref=traj.tau[:, jc].copy(), K=K,
+              u_max=np.where(np.isfinite(traj.joint_effort_max[jc]), traj.joint_effort_max[jc], np.inf))
+    return g.validate(), lin
