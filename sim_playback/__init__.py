@@ -3,11 +3,12 @@
 - ``animate``: :func:`~sim_playback.animate.animate` (.gif/.mp4), :func:`~sim_playback.animate.filmstrip` (.png)
 - ``plots``: :func:`~sim_playback.plots.plot_trajectory`
 - ``replay``: :func:`~sim_playback.replay.replay` and :func:`~sim_playback.replay.verify` (needs the ``sim`` extra)
+- ``control``: the replay's control laws (feedback law of gains.npz, joint PD, open loop) and its stable step
 
 Submodules are imported on use so that plotting never needs MuJoCo and replay never needs matplotlib.
 """
-from sim_playback.errors import (OutputFormatError, PhysicsEngineMissing, ReplayModelError,
-                                 SimPlaybackError, VideoBackendMissing)
+from sim_playback.errors import (ControlModeError, GainsMismatchError, OutputFormatError, PhysicsEngineMissing,
+                                 ReplayModelError, SimPlaybackError, VideoBackendMissing)
 
-__all__ = ["OutputFormatError", "PhysicsEngineMissing", "ReplayModelError",
-           "SimPlaybackError", "VideoBackendMissing"]
+__all__ = ["ControlModeError", "GainsMismatchError", "OutputFormatError", "PhysicsEngineMissing",
+           "ReplayModelError", "SimPlaybackError", "VideoBackendMissing"]

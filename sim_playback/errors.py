@@ -21,3 +21,12 @@ class PhysicsEngineMissing(SimPlaybackError, RuntimeError):
 class ReplayModelError(SimPlaybackError, ValueError):
     """The trajectory does not belong to the character: a coordinate is missing from the MuJoCo model, or
     the model's body origins differ from the plan's at t = 0."""
+
+
+class ControlModeError(SimPlaybackError, ValueError):
+    """An unknown replay control mode, or ``feedback`` asked for without a feedback law (gains.npz)."""
+
+
+class GainsMismatchError(SimPlaybackError, ValueError):
+    """A feedback law (gains.npz) that does not belong to the plan: other node times, a state name that
+    is not a coordinate of the plan, or other actuated joints."""

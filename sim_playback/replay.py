@@ -9,10 +9,12 @@ z = 0 as in the plan. Every other segment (body origin to child joint, body to c
 short of the sphere) is a capsule that collides with the ground only: it is there to notice when
 anything but a contact point touches the ground.
 
-Control at every fine step (``dt``): planned torque of the current step (held constant, as the planner
-assumes) plus, in ``pd`` mode, ``Kp (q_ref - q) + Kd (qd_ref - qd)`` on every planned joint, with
-``q_ref`` linear between nodes and ``qd_ref`` its slope; the sum is clipped to the joint's effort limit.
-Gains are stated relative to the character: ``Kp = kp m g L`` N m/rad and
+Control at every fine step (``dt``), one of ``sim_playback.control.CONTROLS``: ``feedback``, the plan's
+own law from gains.npz (u = sat(u_ref[k] + K[k] (x - x_ref(t))), the default when a law is given);
+``pd``, the planned torque of the current step (held constant, as the planner assumes) plus
+``Kp (q_ref - q) + Kd (qd_ref - qd)`` on every planned joint, with the plan's state (q_ref, qd_ref)
+linear between nodes (the default without a law); ``open-loop``, the planned torques only. Each is
+clipped to the joint's effort limit. PD gains are stated relative to the character: ``Kp = kp m g L`` N m/rad and
 ``Kd = kd m g L sqrt(L / g)`` N m s/rad (m total mass, L the plan's length scale); the defaults
 (kp 2, kd 0.2: 26 N m/rad and 0.59 N m s/rad for the Finger Runner) make a tracking term that corrects
 drift but is too weak to carry a gait alone, so a plan verifies only when its own torques are right.
@@ -30,12 +32,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner.dynamics import GRAVITY
+from planner.gains import Gains
 from planner.trajectory import Trajectory
+from sim_playback.control import FeedbackLaw, JointPD, resolve_control, stable_dt
 from sim_playback.errors import PhysicsEngineMissing, ReplayModelError
 from urdf_io import urdf_string
 from urdf_io.morphology import Morphology
 
-VERIFY_DISTANCE_FRACTION = 0.9   # a plan verifies when the PD replay covers >= 90% of its distance ...
+VERIFY_DISTANCE_FRACTION = 0.9   # a plan verifies when the checked replay covers >= 90% of its distance ...
 VERIFY_DISTANCE_OVERSHOOT = 1.1  # ... and at most 110% of it ...
                                  # ... without a fall
 
@@ -49,13 +53,61 @@ def _mujoco():
 
 
 @dataclass(frozen=True)
+class Perturbation:
+    """One model error of a robustness replay; the controller is not told of it.
+
+    ``mass_scale`` multiplies every body's mass and rotational inertia in the MuJoCo model;
+    ``friction_scale`` the ground's (and the contact spheres') friction coefficient, of the plan's;
+    ``effort_scale`` every joint's torque limit, i.e. the control's saturation. The push is a horizontal
+    force of ``push_bw`` body weights (the plan's mass times g) on the base body, at its centre of mass,
+    from ``push_at`` of the plan's duration for ``push_s`` s, in the plan's forward direction: the
+    horizontal direction from the planned start to the planned end of the base (+x if it does not move).
+    """
+
+    name: str
+    mass_scale: float = 1.0
+    friction_scale: float = 1.0
+    effort_scale: float = 1.0
+    push_bw: float = 0.0
+    push_at: float = 1.0 / 3.0
+    push_s: float = 0.1
+
+    def describe(self) -> str:
+        parts = []
+        if self.mass_scale != 1.0:
+            parts.append(f"every mass and inertia x {self.mass_scale:g}")
+        if self.friction_scale != 1.0:
+            parts.append(f"ground friction x {self.friction_scale:g}")
+        if self.effort_scale != 1.0:
+            parts.append(f"torque limits x {self.effort_scale:g}")
+        if self.push_bw:
+            parts.append(f"forward push of {self.push_bw:g} body weights for {self.push_s:g} s "
+                         f"from {self.push_at:.3g} of the plan's duration")
+        return ", ".join(parts) or "none"
+
+    def push_window(self, duration: float) -> tuple[float, float]:
+        """(start, end) s of the push in a plan of ``duration`` s."""
+        t0 = self.push_at * duration
+        return t0, t0 + self.push_s
+
+
+PERTURBATIONS = (                  # what ``verify --perturb`` replays, each as its own check
+    Perturbation("mass+10%", mass_scale=1.1),
+    Perturbation("mass-10%", mass_scale=0.9),
+    Perturbation("friction-20%", friction_scale=0.8),
+    Perturbation("torque-limit-90%", effort_scale=0.9),
+    Perturbation("push-0.2bw", push_bw=0.2),
+)
+
+
+@dataclass(frozen=True)
 class ReplaySettings:
     """How a plan is replayed. Lengths relative to the plan's length scale L (m) unless stated."""
 
     dt: float = 5e-4                   # s, physics step
     kp: float = 2.0                    # Kp = kp m g L, N m/rad
     kd: float = 0.2                    # Kd = kd m g L sqrt(L/g), N m s/rad
-    pd: bool = True                    # False: planned torques only (open loop)
+    control: str | None = None         # "feedback" | "pd" | "open-loop"; None: feedback if a law is given, else pd
     torque_scale: float = 1.0          # multiplies the planned torques (a test knob)
     mu: float = 5.0                    # ground friction coefficient
     sphere_radius: float = 0.01        # contact sphere radius / L
@@ -64,6 +116,7 @@ class ReplaySettings:
     fall_angle: float = 0.8            # ... or the base orientation is off the plan's by > this (rad)
     sample_rate: float = 200.0         # Hz, rate of the recorded time series
     clip_effort: bool = True           # saturate the joint torque at the URDF effort limit
+    perturbation: Perturbation | None = None   # model error of a robustness replay
 
     def gains(self, mass: float, length: float) -> tuple[float, float]:
         """(Kp N m/rad, Kd N m s/rad) for a character of ``mass`` kg and length scale ``length`` m."""
@@ -75,10 +128,11 @@ class ReplaySettings:
 class ReplayReport:
     """What happened in one replay. Arrays are sampled at ``settings.sample_rate`` (M samples)."""
 
-    control: str                       # "pd" | "open-loop"
-    settings: ReplaySettings
-    kp: float                          # N m/rad
-    kd: float                          # N m s/rad
+    control: str                       # "feedback" | "pd" | "open-loop"
+    settings: ReplaySettings           # as used: dt is the stable step, control resolved
+    kp: float                          # N m/rad (pd; 0 otherwise)
+    kd: float                          # N m s/rad (pd; 0 otherwise)
+    control_detail: str                # the law in words, with its gains
     t: np.ndarray                      # (M,) s
     base_pos: np.ndarray               # (M, 3) m, replayed base origin
     base_pos_plan: np.ndarray          # (M, 3) m, planned base origin at the same times
@@ -86,6 +140,7 @@ class ReplayReport:
     contact_pos: np.ndarray            # (M, nc, 3) m, contact points
     contact_force: np.ndarray          # (M, nc, 3) N, world force of the ground on each contact
     joint_error: np.ndarray            # (M, nj) rad (m), q - q_ref of the planned joints (0 if held)
+    torque: np.ndarray                 # (M, nj) N m, the torque applied over the step just taken (0 if held)
     planned_distance: float            # m, base x at the end minus at the start, in the plan
     distance: float                    # m, the same in the replay
     touched: tuple[tuple[str, float], ...]   # (body, first time s) of non-contact geoms on the ground
@@ -93,6 +148,7 @@ class ReplayReport:
     fell_at: float | None              # s
     fell_reason: str
     wall_s: float
+    push_impulse: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) N s applied by the push
 
     @property
     def base_error(self) -> np.ndarray:
@@ -130,13 +186,16 @@ class ReplayReport:
 
     def summary(self) -> dict:
         return {
-            "control": self.control, "kp_Nm_per_rad": self.kp, "kd_Nms_per_rad": self.kd,
-            "dt_s": self.settings.dt, "planned_distance_m": self.planned_distance, "distance_m": self.distance,
+            "control": self.control, "control_detail": self.control_detail, "kp_Nm_per_rad": self.kp,
+            "kd_Nms_per_rad": self.kd, "dt_s": self.settings.dt, "mu": self.settings.mu,
+            "perturbation": self.settings.perturbation.name if self.settings.perturbation else None,
+            "push_impulse_Ns": [float(v) for v in self.push_impulse],
+            "max_torque_Nm": float(np.abs(self.torque).max()) if self.torque.size else 0.0, "planned_distance_m": self.planned_distance, "distance_m": self.distance,
             "distance_ratio": self.distance_ratio, "max_base_error_m": float(self.base_error.max()),
             "final_base_error_m": float(self.base_error[-1]),
             "base_error_over_time": [[float(t), float(e)] for t, e in self.base_error_samples()], "max_joint_error_rad": self.max_joint_error,
             "touched_other": [b for b, _ in self.touched], "fell": self.fell, "fell_at_s": self.fell_at,
-            "fell_reason": self.fell_reason, "verifies": self.verifies if self.control == "pd" else None,
+            "fell_reason": self.fell_reason, "verifies": self.verifies,
         }
 
 
@@ -178,8 +237,10 @@ def length_scale(traj: Trajectory, report: dict | None = None) -> float:
 
 
 def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, length: float) -> _Model:
-    """Compile the MuJoCo model of ``morph`` for replaying ``traj`` (see the module docstring)."""
+    """Compile the MuJoCo model of ``morph`` for replaying ``traj`` (see the module docstring), with the
+    model error of ``settings.perturbation`` (masses, inertias, friction) if any."""
     mujoco = _mujoco()
+    pert = settings.perturbation or Perturbation("none")
     spec = mujoco.MjSpec.from_string(urdf_string(morph))
     spec.option.gravity = [0.0, 0.0, -GRAVITY]
     spec.option.timestep = settings.dt
@@ -219,7 +280,7 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
         spec.delete(j)
     # geoms: floor, contact spheres, limb capsules
     r = settings.sphere_radius * length
-    fric = [settings.mu, 0.005, 0.0001]
+    fric = [settings.mu * pert.friction_scale, 0.005, 0.0001]
     solref = [settings.contact_timeconst, 1.0]
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 1], pos=[0, 0, -r],
                             friction=fric, contype=1, conaffinity=1, solref=solref)
@@ -244,10 +305,16 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
                                         size=[cap_r, 0, 0], fromto=[0, 0, 0, *end], contype=1, conaffinity=0,
                                         solref=solref, mass=0)
             limb_names.append((g.name, b.name))
+    for b in spec.bodies:
+        if b.name != "world" and pert.mass_scale != 1.0:
+            b.mass = b.mass * pert.mass_scale
+            b.inertia = np.asarray(b.inertia) * pert.mass_scale
+            b.fullinertia = np.asarray(b.fullinertia) * pert.mass_scale   # NaN (unused) stays NaN
     model = spec.compile()
     mass = float(model.body_subtreemass[model.body(morph.base.name).id])
-    if abs(mass - morph.total_mass) > 1e-6 * max(1.0, morph.total_mass):
-        raise ReplayModelError(f"MuJoCo model weighs {mass:.6g} kg, the character {morph.total_mass:.6g} kg")
+    want = morph.total_mass * pert.mass_scale
+    if abs(mass - want) > 1e-6 * max(1.0, want):
+        raise ReplayModelError(f"MuJoCo model weighs {mass:.6g} kg, the character {want:.6g} kg")
     # damping exactly as the planner's dynamics, no armature
     model.dof_armature[:] = 0.0
     model.dof_damping[:] = 0.0
@@ -274,57 +341,32 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
                   limb, length)
 
 
-def _stable_dt(mujoco, mm: _Model, data, ctl: "_Controller", dt: float) -> float:
-    """The physics step, shortened where the joint PD would make explicit stepping unstable.
-
-    MuJoCo steps applied forces explicitly: a PD of stiffness Kp and damping Kd on a joint whose
-    effective inertia is I needs dt < 2 I / Kd and dt < 2 sqrt(I / Kp). The gains follow the whole
-    character (m g L), so a light distal segment can need a far shorter step than the default; with the
-    default it oscillated by up to a radian (torque-clipped) and made right plans look wrong. Uses the
-    largest eigenvalue of the joint block of M^-1 (the base is free) at the replay's start, a quarter
-    of the limits, and never less than 20 us."""
-    if not len(ctl.jcols) or (ctl.kp <= 0 and ctl.kd <= 0):
-        return dt
-    nv = mm.model.nv
-    M = np.zeros((nv, nv))
-    try:
-        mujoco.mj_fullM(mm.model, data, M)            # MuJoCo >= 3.3: (m, d, dst)
-    except TypeError:
-        mujoco.mj_fullM(mm.model, M, data.qM)         # older: (m, dst, qM)
-    try:
-        Minv = np.linalg.inv(M)
-    except np.linalg.LinAlgError:
-        return dt
-    lam = float(np.linalg.eigvalsh(Minv[np.ix_(ctl.jv_adr, ctl.jv_adr)]).max())
-    if not (math.isfinite(lam) and lam > 0):
-        return dt
-    limits = [dt]
-    if ctl.kd > 0:
-        limits.append(0.25 * 2.0 / (ctl.kd * lam))
-    if ctl.kp > 0:
-        limits.append(0.25 * 2.0 / math.sqrt(ctl.kp * lam))
-    return max(2e-5, min(limits))
+def make_law(traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float, gains: Gains | None = None):
+    """The replay's control law (``sim_playback.control``) for ``settings.control`` (resolved: feedback
+    when ``gains`` are given, else pd), with the perturbation's torque-limit scale as its saturation."""
+    control = resolve_control(settings.control, gains)
+    scale = settings.perturbation.effort_scale if settings.perturbation else 1.0
+    kw = dict(effort_scale=scale, torque_scale=settings.torque_scale, clip=settings.clip_effort)
+    if control == "feedback":
+        return FeedbackLaw(gains, traj, mm.qpos_idx, mm.dof_idx, **kw)
+    kp, kd = settings.gains(traj.mass, L) if control == "pd" else (0.0, 0.0)
+    return JointPD(traj, mm.qpos_idx, mm.dof_idx, kp, kd, **kw)
 
 
-class _Controller:
-    """Planned torque of the current step plus (``pd``) joint PD on the planned joints, clipped to effort."""
+def _node_qpos(mm: _Model, traj: Trajectory) -> np.ndarray:
+    """(N+1, nq) MuJoCo qpos at the plan's nodes."""
+    act = mm.qpos_idx >= 0
+    out = np.tile(np.asarray(mm.model.qpos0, dtype=float), (len(traj.t), 1))
+    out[:, mm.qpos_idx[act]] = traj.q[:, act]
+    return out
 
-    def __init__(self, traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float):
-        nb, nj = traj.n_base, len(traj.tau_names)
-        self.traj = traj
-        self.jcols = np.array([nb + i for i in range(nj) if traj.joint_active[i]], dtype=int)
-        self.jq_adr, self.jv_adr = mm.qpos_idx[self.jcols], mm.dof_idx[self.jcols]
-        eff = traj.joint_effort_max[self.jcols - nb]
-        self.eff = np.where(np.isfinite(eff) & (eff > 0) & settings.clip_effort, eff, np.inf)
-        self.kp, self.kd = settings.gains(traj.mass, L) if settings.pd else (0.0, 0.0)
-        self.tau_plan = traj.tau[:, self.jcols - nb] * settings.torque_scale
 
-    def apply(self, data) -> None:
-        k, qr, qdr = _reference(self.traj, data.time)
-        u = (self.tau_plan[k] + self.kp * (qr[self.jcols] - data.qpos[self.jq_adr])
-             + self.kd * (qdr[self.jcols] - data.qvel[self.jv_adr]))
-        data.qfrc_applied[:] = 0.0
-        data.qfrc_applied[self.jv_adr] = np.clip(u, -self.eff, self.eff)
+def _forward(traj: Trajectory) -> np.ndarray:
+    """(3,) unit horizontal direction of travel of the plan's base (+x when it does not move)."""
+    d = np.asarray(traj.base_pos[-1] - traj.base_pos[0], dtype=float)
+    d[2] = 0.0
+    n = float(np.linalg.norm(d))
+    return d / n if n > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 def _reference(traj: Trajectory, t: float) -> tuple[int, np.ndarray, np.ndarray]:
@@ -353,8 +395,9 @@ def _angle_between(qa: np.ndarray, qb: np.ndarray) -> float:
 
 
 def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
-           length: float | None = None) -> ReplayReport:
-    """Simulate ``traj`` in MuJoCo for its duration under ``settings``; see :class:`ReplayReport`."""
+           length: float | None = None, gains: Gains | None = None) -> ReplayReport:
+    """Simulate ``traj`` in MuJoCo for its duration under ``settings`` (control, model error), with the
+    plan's feedback law ``gains`` when given; see :class:`ReplayReport`."""
     import time
 
     mujoco = _mujoco()
@@ -372,14 +415,19 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         raise ReplayModelError(f"MuJoCo body origins differ from the plan's by {err0:.3g} m at t = 0: "
                                "the trajectory does not belong to this character")
     nb, nj = traj.n_base, len(traj.tau_names)
-    ctl = _Controller(traj, mm, settings, L)
-    jcols, jq_adr, kp, kd = ctl.jcols, ctl.jq_adr, ctl.kp, ctl.kd
-    settings = replace(settings, dt=_stable_dt(mujoco, mm, data, ctl, settings.dt))
+    ctl = make_law(traj, mm, settings, L, gains)
+    jcols, jq_adr, jv_adr = ctl.jcols, ctl.jq_adr, ctl.jv_adr
+    kp, kd = (ctl.kp, ctl.kd) if isinstance(ctl, JointPD) else (0.0, 0.0)
+    settings = replace(settings, control=ctl.name, dt=stable_dt(mujoco, model, _node_qpos(mm, traj), ctl, settings.dt))
     model.opt.timestep = settings.dt
+    pert = settings.perturbation
+    push_t0, push_t1 = pert.push_window(float(traj.t[-1])) if pert and pert.push_bw else (math.inf, math.inf)
+    push_f = (pert.push_bw * traj.mass * GRAVITY * _forward(traj)) if pert else np.zeros(3)
+    impulse = np.zeros(3)
     T = float(traj.t[-1])
     n_steps = int(math.ceil(T / settings.dt - 1e-9))
     every = max(1, int(round(1.0 / (settings.sample_rate * settings.dt))))
-    ts, base, bodies, cpos, cfrc, jerr = [], [], [], [], [], []
+    ts, base, bodies, cpos, cfrc, jerr, torq = [], [], [], [], [], [], []
     touched: dict[str, float] = {}
     fell_at, fell_reason = None, ""
     band_z, band_a = settings.fall_height * L, settings.fall_angle
@@ -406,10 +454,17 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         e = np.zeros(nj)
         e[jcols - nb] = data.qpos[jq_adr] - qr[jcols]
         jerr.append(e)
+        u = np.zeros(nj)
+        u[jcols - nb] = data.qfrc_applied[jv_adr]
+        torq.append(u)
 
     record()
     for step in range(n_steps):
         ctl.apply(data)
+        pushing = push_t0 <= data.time < push_t1
+        data.xfrc_applied[root_id, :3] = push_f if pushing else 0.0
+        if pushing:
+            impulse += push_f * settings.dt
         mujoco.mj_step(model, data)
         for i in range(data.ncon):
             con = data.contact[i]
@@ -436,9 +491,9 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     plan_base = np.array([np.interp(ts_a, traj.t, traj.base_pos[:, i]) for i in range(3)]).T
     base_a = np.array(base)
     return ReplayReport(
-        control="pd" if settings.pd else "open-loop", settings=settings, kp=kp, kd=kd, t=ts_a, base_pos=base_a,
+        control=ctl.name, settings=settings, kp=kp, kd=kd, control_detail=ctl.describe(), t=ts_a, base_pos=base_a,
         base_pos_plan=plan_base, body_pos=np.array(bodies), contact_pos=np.array(cpos),
-        contact_force=np.array(cfrc), joint_error=np.array(jerr),
+        contact_force=np.array(cfrc), joint_error=np.array(jerr), torque=np.array(torq), push_impulse=impulse,
         planned_distance=float(traj.base_pos[-1, 0] - traj.base_pos[0, 0]),
         distance=float(base_a[-1, 0] - base_a[0, 0]),
         touched=tuple(sorted(touched.items(), key=lambda kv: kv[1])), fell=fell_at is not None, fell_at=fell_at,
@@ -466,6 +521,7 @@ class LocalReport:
     angle_error: np.ndarray
     joint_error: np.ndarray
     base_moved: np.ndarray             # how far the plan's base moved in each segment, / L
+    control: str = "pd"                # the control of every segment
 
     @property
     def ok(self) -> bool:
@@ -476,25 +532,27 @@ class LocalReport:
         def stats(a):
             return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)), "max": float(a.max())} \
                 if len(a) else {}
-        return {"horizon_s": self.horizon, "segments": int(len(self.start)), "base_error_per_L": stats(self.base_error),
+        return {"control": self.control, "horizon_s": self.horizon, "segments": int(len(self.start)), "base_error_per_L": stats(self.base_error),
                 "angle_error_rad": stats(self.angle_error), "joint_error": stats(self.joint_error),
                 "base_moved_per_L": stats(self.base_moved), "ok": self.ok}
 
 
 def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
-                 length: float | None = None, horizon: float | None = None, every: int = 5) -> LocalReport:
+                 length: float | None = None, horizon: float | None = None, every: int = 5,
+                 gains: Gains | None = None) -> LocalReport:
     """Replays of ``horizon`` s (default: ``LOCAL_STEPS`` of the plan's median step, at most half the plan)
-    started from the planned state at every ``every``-th node."""
+    started from the planned state at every ``every``-th node, under ``settings.control`` (feedback
+    when ``gains`` are given, else pd, as :func:`replay`)."""
     mujoco = _mujoco()
     L = length if length is not None else length_scale(traj)
     mm = build_model(morph, traj, settings, L)
     model, data = mm.model, mujoco.MjData(mm.model)
-    ctl = _Controller(traj, mm, settings, L)
+    ctl = make_law(traj, mm, settings, L, gains)
     act = mm.qpos_idx >= 0
     root = int(mm.body_ids[0])
     data.qpos[mm.qpos_idx[act]] = traj.q[0][act]
     mujoco.mj_forward(model, data)
-    settings = replace(settings, dt=_stable_dt(mujoco, mm, data, ctl, settings.dt))
+    settings = replace(settings, control=ctl.name, dt=stable_dt(mujoco, model, _node_qpos(mm, traj), ctl, settings.dt))
     model.opt.timestep = settings.dt
     if horizon is None:
         horizon = min(LOCAL_STEPS * float(np.median(np.diff(traj.t))), 0.5 * float(traj.t[-1]))
@@ -525,7 +583,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
                      e_joint, float(np.linalg.norm(pb - traj.base_pos[k])) / L))
     a = np.array(rows, dtype=float).reshape(-1, 5)
     return LocalReport(horizon=horizon, start=a[:, 0], base_error=a[:, 1], angle_error=a[:, 2],
-                       joint_error=a[:, 3], base_moved=a[:, 4])
+                       joint_error=a[:, 3], base_moved=a[:, 4], control=ctl.name)
 
 
 @dataclass(frozen=True, eq=False)
@@ -538,15 +596,45 @@ class Check:
 
 
 @dataclass(frozen=True, eq=False)
+class PerturbedReplay:
+    """One robustness replay of a verification: the model error and what the replay did under it."""
+
+    perturbation: Perturbation
+    replay: ReplayReport
+
+    @property
+    def check(self) -> Check:
+        r, p = self.replay, self.perturbation
+        fall = "no fall" if not r.fell else f"fell at t = {r.fell_at:.3f} s: {r.fell_reason}"
+        return Check(f"perturb:{p.name}", r.verifies, f"{p.describe()}: covered {r.distance:.3f} m of "
+                     f"{r.planned_distance:.3f} m ({100 * r.distance_ratio:.1f}%), {fall}")
+
+
+@dataclass(frozen=True, eq=False)
 class VerifyReport:
-    """Residuals recomputed from the arrays, the PD-tracked replay and the open-loop replay."""
+    """Residuals recomputed from the arrays, a replay under each available control (the one named by
+    ``control`` is checked), local replays and, if asked, the perturbed replays (under ``control``)."""
 
     residuals: dict                    # name -> value (planner.residuals.Residuals.to_dict())
     residuals_within: dict             # name -> bool, for the names that have a tolerance
-    pd: ReplayReport
-    open_loop: ReplayReport
+    control: str                       # the checked control: "feedback" | "pd" | "open-loop"
+    replays: dict                      # control -> ReplayReport, the checked one first
     local: LocalReport
+    perturbed: tuple[PerturbedReplay, ...]
     checks: tuple[Check, ...]
+
+    @property
+    def replay(self) -> ReplayReport:
+        """The checked replay."""
+        return self.replays[self.control]
+
+    @property
+    def pd(self) -> ReplayReport | None:
+        return self.replays.get("pd")
+
+    @property
+    def open_loop(self) -> ReplayReport | None:
+        return self.replays.get("open-loop")
 
     @property
     def verifies(self) -> bool:
@@ -563,11 +651,17 @@ class VerifyReport:
 
     def to_dict(self) -> dict:
         """Plain, strict-JSON data (non-finite floats as strings 'nan', 'inf', like report.json)."""
-        return _strict({"verifies": self.verifies, "failed": list(self.failed),
-                "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in self.checks],
-                "residuals": self.residuals, "residuals_within_tolerance": self.residuals_within,
-                "locally_consistent": self.locally_consistent, "replay_pd": self.pd.summary(),
-                "replay_open_loop": self.open_loop.summary(), "replay_local": self.local.summary()})
+        d = {"verifies": self.verifies, "failed": list(self.failed), "control": self.control,
+             "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in self.checks],
+             "residuals": self.residuals, "residuals_within_tolerance": self.residuals_within,
+             "locally_consistent": self.locally_consistent, "replay": self.replay.summary()}
+        d |= {f"replay_{c.replace('-', '_')}": r.summary() for c, r in self.replays.items()}
+        d["replay_local"] = self.local.summary()
+        d["perturbed"] = bool(self.perturbed)
+        d["perturbations"] = [{"name": p.perturbation.name, "description": p.perturbation.describe(),
+                               "ok": p.check.ok, "detail": p.check.detail, "replay": p.replay.summary()}
+                              for p in self.perturbed]
+        return _strict(d)
 
 
 def _strict(o):
@@ -591,8 +685,12 @@ def plan_settings(traj: Trajectory, report: dict | None, morph: Morphology) -> t
 
 
 def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
-           settings: ReplaySettings | None = None) -> VerifyReport:
-    """Residuals + PD replay + open-loop replay, and the checks a verified plan passes.
+           settings: ReplaySettings | None = None, *, gains: Gains | None = None,
+           perturb: bool | tuple[Perturbation, ...] = False) -> VerifyReport:
+    """Residuals, a replay under every available control (feedback when ``gains`` are given, pd, open
+    loop), local replays, and the checks a verified plan passes, all on ``settings.control`` (default:
+    feedback with ``gains``, else pd). ``perturb``: also replay under each of ``PERTURBATIONS`` (or the
+    given ones), each its own check.
 
     ``settings`` default to :class:`ReplaySettings` with the plan's friction coefficient.
     """
@@ -601,6 +699,8 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
 
     integrator, mu = plan_settings(traj, report, morph)
     s = settings if settings is not None else ReplaySettings(mu=mu)
+    control = resolve_control(s.control, gains)
+    s = replace(s, control=control)
     L = length_scale(traj, report)
     dyn = get_dynamics(morph, traj.mode)
     try:
@@ -608,26 +708,32 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     except ValueError as e:
         raise ReplayModelError(f"character {morph.name}: {e}") from None
     within = res.within_tolerance()
-    pd = replay(traj, morph, replace(s, pd=True), length=L)
-    ol = replay(traj, morph, replace(s, pd=False), length=L)
-    loc = replay_local(traj, morph, replace(s, pd=True), length=L)
+    modes = [control] + [c for c in ("feedback", "pd", "open-loop")
+                         if c != control and (c != "feedback" or gains is not None)]
+    replays = {c: replay(traj, morph, replace(s, control=c), length=L, gains=gains) for c in modes}
+    main = replays[control]
+    loc = replay_local(traj, morph, s, length=L, gains=gains)
+    chosen = PERTURBATIONS if perturb is True else tuple(perturb or ())
+    perturbed = tuple(PerturbedReplay(p, replay(traj, morph, replace(s, perturbation=p), length=L, gains=gains))
+                      for p in chosen)
     bad = [k for k, ok in within.items() if not ok]
     checks = [
         Check("residuals", not bad, "all within tolerance" if not bad else
               "out of tolerance: " + ", ".join(f"{k} = {res.to_dict()[k]:.3g}" for k in bad)),
-        Check("distance", pd.reaches, f"PD replay covered {pd.distance:.3f} m of {pd.planned_distance:.3f} m "
-              f"({100 * pd.distance_ratio:.1f}%, needs {100 * VERIFY_DISTANCE_FRACTION:.0f}-"
-              f"{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
-        Check("fall", not pd.fell, "no fall" if not pd.fell else f"fell at t = {pd.fell_at:.3f} s: {pd.fell_reason}"),
+        Check("distance", main.reaches, f"{control} replay covered {main.distance:.3f} m of "
+              f"{main.planned_distance:.3f} m ({100 * main.distance_ratio:.1f}%, needs "
+              f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
+        Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
+                                                              f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc)),
-    ]
-    return VerifyReport(residuals=res.to_dict(), residuals_within=within, pd=pd, open_loop=ol, local=loc,
-                        checks=tuple(checks))
+    ] + [p.check for p in perturbed]
+    return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
+                        local=loc, perturbed=perturbed, checks=tuple(checks))
 
 
 def _local_detail(loc: LocalReport) -> str:
     if not len(loc.start):
         return f"plan shorter than one {loc.horizon} s local replay"
-    return (f"{len(loc.start)} replays of {loc.horizon:.3g} s ({LOCAL_STEPS} plan steps) from the plan's own states: median base error "
+    return (f"{len(loc.start)} {loc.control} replays of {loc.horizon:.3g} s ({LOCAL_STEPS} plan steps) from the plan's own states: median base error "
             f"{np.median(loc.base_error):.3f} L (needs <= {LOCAL_BASE_TOL}), median joint error "
             f"{np.median(loc.joint_error):.3f} rad (needs <= {LOCAL_JOINT_TOL}); worst {loc.base_error.max():.3f} L")

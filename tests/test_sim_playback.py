@@ -234,7 +234,7 @@ def test_a_limb_on_the_ground_is_reported(plan_dir):
     path = plan_dir / "trajectory.npz"
     traj = Trajectory.load(path)
     limp = replace(traj, tau=np.zeros_like(traj.tau))
-    rep = replay(limp, load_character(traj.character), ReplaySettings(pd=False),
+    rep = replay(limp, load_character(traj.character), ReplaySettings(control="open-loop"),
                  length=length_scale(traj, load_report(path)))
     assert rep.touched_other and rep.fell and not rep.verifies
 
