@@ -5,9 +5,13 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from gaitforge import exitcodes
 from planner.trajectory import Trajectory, TrajectoryFileError, load_report
 from sim_playback.errors import SimPlaybackError
+
+CONTROLS = ("feedback", "pd", "open-loop")   # = sim_playback.control.CONTROLS (that module needs numpy only)
 from urdf_io import MorphologyError, load_character
 
 ERRORS = [(TrajectoryFileError, exitcodes.BAD_INPUT), (MorphologyError, exitcodes.BAD_INPUT),
@@ -21,7 +25,8 @@ def register(sub) -> None:
     p.add_argument("--fps", type=float, default=25.0, help="frames per second of real time (default 25)")
     p.add_argument("--frames", type=int, default=6, help="filmstrip: number of evenly spaced frames (default 6)")
     p.add_argument("--size", default=None, help="pixels of one panel, WxH (default 640x480; filmstrip 320x320)")
-    p.add_argument("--replay", action="store_true", help="the MuJoCo PD replay side by side with the plan")
+    p.add_argument("--replay", action="store_true", help="the MuJoCo replay side by side with the plan (the plan's "
+                   "feedback law when DIR/gains.npz exists, else joint PD)")
     p.add_argument("--character", help="character file (default: the one recorded in the trajectory)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_animate)
@@ -35,7 +40,14 @@ def register(sub) -> None:
     p.add_argument("trajectory", type=Path, help="DIR/trajectory.npz or the plan folder DIR")
     p.add_argument("--kp", type=float, help="PD stiffness relative to m g L, per rad (default 2)")
     p.add_argument("--kd", type=float, help="PD damping relative to m g L sqrt(L/g), per rad/s (default 0.2)")
-    p.add_argument("--dt", type=float, help="physics time step, s (default 0.0005)")
+    p.add_argument("--dt", type=float, help="physics time step, s (default 0.0005; shortened where the control "
+                   "needs it)")
+    p.add_argument("--control", choices=CONTROLS, help="the checked replay's control: the plan's feedback law "
+                   "(default when there are gains), joint PD (default without), or planned torques only")
+    p.add_argument("--gains", type=Path, help="feedback law file (default DIR/gains.npz when present)")
+    p.add_argument("--perturb", action="store_true", help="also replay with model error (masses +-10%%, friction "
+                   "x 0.8, torque limits x 0.9, a push of 0.2 body weights for 0.1 s at a third of the plan), "
+                   "each its own check")
     p.add_argument("--json", type=Path, help="also write the full report as JSON here")
     p.add_argument("--character", help="character file (default: the one recorded in the trajectory)")
     p.set_defaults(func=run_verify)
@@ -50,6 +62,16 @@ def _load(args):
 
 def _morph(args, traj):
     return load_character(getattr(args, "character", None) or traj.character)
+
+
+def _gains(args):
+    """(Gains or None, the file it came from or None): ``--gains``, else DIR/gains.npz when present."""
+    from planner.gains import Gains
+
+    path = getattr(args, "gains", None) or args.trajectory.with_name("gains.npz")
+    if getattr(args, "gains", None) is None and not path.exists():
+        return None, None
+    return Gains.load(path), path
 
 
 def run_animate(args) -> int:
@@ -77,7 +99,8 @@ def run_animate(args) -> int:
         from sim_playback.replay import ReplaySettings, length_scale, plan_settings, replay
 
         _, mu = plan_settings(traj, report, morph)
-        rep = replay(traj, morph, ReplaySettings(mu=mu), length=length_scale(traj, report))
+        gains, _ = _gains(args)
+        rep = replay(traj, morph, ReplaySettings(mu=mu), length=length_scale(traj, report), gains=gains)
         motions.append(replay_motion(rep, traj, cb))
     if ext == ".png":
         if args.replay:
@@ -98,37 +121,51 @@ def run_plot(args) -> int:
     return exitcodes.OK
 
 
-def format_verify(v) -> str:
-    """The verify report as lines for people."""
-    lines = ["residuals (recomputed from the arrays):"]
+def _replay_lines(rep, title: str) -> list[str]:
+    s = rep.summary()
+    return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}):",
+            f"  distance            {rep.distance:8.3f} m of {rep.planned_distance:.3f} m planned "
+            f"({100 * rep.distance_ratio:.1f}%)",
+            f"  base position error max {s['max_base_error_m']:.3f} m; over time "
+            + ", ".join(f"{e:.3f} m at {t:.2f} s" for t, e in rep.base_error_samples()),
+            f"  joint tracking error max {rep.max_joint_error:.3f} rad; largest torque {s['max_torque_Nm']:.3g} N m",
+            "  other geoms on ground " + (", ".join(f"{b} (t = {t:.2f} s)" for b, t in rep.touched)
+                                          if rep.touched else "none"),
+            "  fell                " + (f"yes, at t = {rep.fell_at:.3f} s ({rep.fell_reason})" if rep.fell else "no")]
+
+
+def format_verify(v, note: str = "") -> str:
+    """The verify report as lines for people; ``note`` says where the control came from."""
+    lines = [f"control: {v.control}" + (f" ({note})" if note else ""), "residuals (recomputed from the arrays):"]
     for k, val in v.residuals.items():
         mark = "" if k not in v.residuals_within else ("  ok" if v.residuals_within[k] else "  OUT OF TOLERANCE")
         lines.append(f"  {k:<30} {val:11.3g}{mark}")
-    for rep in (v.pd, v.open_loop):
-        s = rep.summary()
-        gains = f"Kp {rep.kp:.3g} N m/rad, Kd {rep.kd:.3g} N m s/rad" if rep.control == "pd" else "planned torques only"
-        lines += [f"MuJoCo replay, {rep.control} ({gains}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}):",
-                  f"  distance            {rep.distance:8.3f} m of {rep.planned_distance:.3f} m planned "
-                  f"({100 * rep.distance_ratio:.1f}%)",
-                  f"  base position error max {s['max_base_error_m']:.3f} m; over time "
-                  + ", ".join(f"{e:.3f} m at {t:.2f} s" for t, e in rep.base_error_samples()),
-                  f"  joint tracking error max {rep.max_joint_error:.3f} rad",
-                  "  other geoms on ground " + (", ".join(f"{b} (t = {t:.2f} s)" for b, t in rep.touched)
-                                                if rep.touched else "none"),
-                  "  fell                " + (f"yes, at t = {rep.fell_at:.3f} s ({rep.fell_reason})" if rep.fell else "no")]
+    for c, rep in v.replays.items():
+        lines += _replay_lines(rep, f"MuJoCo replay, {c}" + (", checked" if c == v.control else ", for comparison"))
     loc = v.local.summary()
     if loc["segments"]:
         b, j = loc["base_error_per_L"], loc["joint_error"]
-        lines += [f"MuJoCo local replays: {loc['segments']} of {loc['horizon_s']:g} s, each from the plan's own state "
-                  "(separates the plan's errors from the gait's open-loop instability):",
+        lines += [f"MuJoCo local replays, {loc['control']}: {loc['segments']} of {loc['horizon_s']:g} s, each from the "
+                  "plan's own state (separates the plan's errors from the gait's open-loop instability):",
                   f"  base error / L      median {b['median']:.3f}, 90% {b['p90']:.3f}, max {b['max']:.3f} "
                   f"(the base moved {loc['base_moved_per_L']['median']:.3f} L per replay)",
                   f"  joint error         median {j['median']:.3f}, 90% {j['p90']:.3f}, max {j['max']:.3f} rad"]
+    if v.perturbed:
+        lines.append(f"MuJoCo replays with model error, {v.control} (the control is not told):")
+        for p in v.perturbed:
+            r = p.replay
+            extra = f", push impulse {float(np.linalg.norm(r.push_impulse)):.3g} N s" if p.perturbation.push_bw else ""
+            lines.append(f"  {p.perturbation.name:<18} {100 * r.distance_ratio:6.1f}% of the distance, "
+                         + (f"fell at {r.fell_at:.3f} s" if r.fell else "no fall")
+                         + f", max joint error {r.max_joint_error:.3f} rad{extra}")
     lines.append("checks:")
+    width = max(10, *(len(c.name) for c in v.checks))
     for c in v.checks:
-        lines.append(f"  {'PASS' if c.ok else 'FAIL'} {c.name:<10} {c.detail}")
-    lines.append("verified" if v.verifies else "NOT verified: failed " + ", ".join(v.failed)
-                 + ("; locally consistent (the full replay drifts off an open-loop-unstable gait)"
+        lines.append(f"  {'PASS' if c.ok else 'FAIL'} {c.name:<{width}} {c.detail}")
+    unperturbed_ok = all(c.ok for c in v.checks if not c.name.startswith("perturb:"))
+    lines.append(f"verified ({v.control})" if v.verifies else f"NOT verified ({v.control}): failed " + ", ".join(v.failed)
+                 + ("; passes unperturbed" if unperturbed_ok else
+                    "; locally consistent (the full replay drifts off an open-loop-unstable gait)"
                     if v.locally_consistent else ""))
     return "\n".join(lines)
 
@@ -153,10 +190,21 @@ def run_verify(args) -> int:
         print(f"gaitforge verify: error: --json {args.json}: folder {args.json.parent} does not exist",
               file=sys.stderr)
         return exitcodes.BAD_INPUT
-    v = verify(traj, morph, report, s)
-    print(format_verify(v))
+    gains, gains_path = _gains(args)
+    if args.control == "feedback" and gains is None:
+        print(f"gaitforge verify: error: --control feedback: no {args.trajectory.with_name('gains.npz')} "
+              "(give --gains PATH)", file=sys.stderr)
+        return exitcodes.BAD_INPUT
+    control = args.control or ("feedback" if gains is not None else "pd")
+    if gains is None:
+        note = "no gains.npz beside the plan: joint PD" if args.control is None else "asked; no feedback law"
+    else:
+        note = f"feedback law {gains_path}" if control == "feedback" else f"asked; feedback law {gains_path} for comparison"
+    v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb)
+    print(format_verify(v, note))
     if args.json:
+        d = v.to_dict() | {"gains_file": str(gains_path) if gains_path else None, "control_note": note}
         tmp = args.json.with_name(args.json.name + ".part")
-        tmp.write_text(json.dumps(v.to_dict(), indent=2, allow_nan=False) + "\n")
+        tmp.write_text(json.dumps(d, indent=2, allow_nan=False) + "\n")
         tmp.replace(args.json)
     return exitcodes.OK if v.verifies else exitcodes.VERIFY_FAILED
