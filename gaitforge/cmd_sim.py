@@ -9,7 +9,7 @@ import numpy as np
 
 from gaitforge import exitcodes
 from planner.trajectory import Trajectory, TrajectoryFileError, load_report
-from sim_playback.errors import SimPlaybackError
+from sim_playback.errors import GainsMismatchError, SimPlaybackError
 
 CONTROLS = ("feedback", "pd", "open-loop")   # = sim_playback.control.CONTROLS (that module needs numpy only)
 from urdf_io import MorphologyError, load_character
@@ -99,8 +99,11 @@ def run_animate(args) -> int:
         from sim_playback.replay import ReplaySettings, length_scale, plan_settings, replay
 
         _, mu = plan_settings(traj, report, morph)
-        gains, _ = _gains(args)
-        rep = replay(traj, morph, ReplaySettings(mu=mu), length=length_scale(traj, report), gains=gains)
+        gains, gains_path = _gains(args)
+        try:
+            rep = replay(traj, morph, ReplaySettings(mu=mu), length=length_scale(traj, report), gains=gains)
+        except GainsMismatchError as e:
+            raise GainsMismatchError(f"{gains_path}: {e}") from None
         motions.append(replay_motion(rep, traj, cb))
     if ext == ".png":
         if args.replay:
@@ -163,7 +166,8 @@ def format_verify(v, note: str = "") -> str:
     for c in v.checks:
         lines.append(f"  {'PASS' if c.ok else 'FAIL'} {c.name:<{width}} {c.detail}")
     unperturbed_ok = all(c.ok for c in v.checks if not c.name.startswith("perturb:"))
-    lines.append(f"verified ({v.control})" if v.verifies else f"NOT verified ({v.control}): failed " + ", ".join(v.failed)
+    lines.append(f"verified ({v.control})" if v.verifies else f"NOT verified ({v.control}): failed "
+                 + ", ".join(v.failed)
                  + ("; passes unperturbed" if unperturbed_ok else
                     "; locally consistent (the full replay drifts off an open-loop-unstable gait)"
                     if v.locally_consistent else ""))
@@ -199,8 +203,12 @@ def run_verify(args) -> int:
     if gains is None:
         note = "no gains.npz beside the plan: joint PD" if args.control is None else "asked; no feedback law"
     else:
-        note = f"feedback law {gains_path}" if control == "feedback" else f"asked; feedback law {gains_path} for comparison"
-    v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb)
+        note = (f"feedback law {gains_path}" if control == "feedback"
+                else f"asked; feedback law {gains_path} for comparison")
+    try:
+        v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb)
+    except GainsMismatchError as e:
+        raise GainsMismatchError(f"{gains_path}: {e}") from None
     print(format_verify(v, note))
     if args.json:
         d = v.to_dict() | {"gains_file": str(gains_path) if gains_path else None, "control_note": note}

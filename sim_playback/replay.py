@@ -190,7 +190,8 @@ class ReplayReport:
             "kd_Nms_per_rad": self.kd, "dt_s": self.settings.dt, "mu": self.settings.mu,
             "perturbation": self.settings.perturbation.name if self.settings.perturbation else None,
             "push_impulse_Ns": [float(v) for v in self.push_impulse],
-            "max_torque_Nm": float(np.abs(self.torque).max()) if self.torque.size else 0.0, "planned_distance_m": self.planned_distance, "distance_m": self.distance,
+            "max_torque_Nm": float(np.abs(self.torque).max()) if self.torque.size else 0.0,
+            "planned_distance_m": self.planned_distance, "distance_m": self.distance,
             "distance_ratio": self.distance_ratio, "max_base_error_m": float(self.base_error.max()),
             "final_base_error_m": float(self.base_error[-1]),
             "base_error_over_time": [[float(t), float(e)] for t, e in self.base_error_samples()], "max_joint_error_rad": self.max_joint_error,
@@ -532,7 +533,8 @@ class LocalReport:
         def stats(a):
             return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)), "max": float(a.max())} \
                 if len(a) else {}
-        return {"control": self.control, "horizon_s": self.horizon, "segments": int(len(self.start)), "base_error_per_L": stats(self.base_error),
+        return {"control": self.control, "horizon_s": self.horizon, "segments": int(len(self.start)),
+                "base_error_per_L": stats(self.base_error),
                 "angle_error_rad": stats(self.angle_error), "joint_error": stats(self.joint_error),
                 "base_moved_per_L": stats(self.base_moved), "ok": self.ok}
 
@@ -542,7 +544,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
                  gains: Gains | None = None) -> LocalReport:
     """Replays of ``horizon`` s (default: ``LOCAL_STEPS`` of the plan's median step, at most half the plan)
     started from the planned state at every ``every``-th node, under ``settings.control`` (feedback
-    when ``gains`` are given, else pd, as :func:`replay`)."""
+    when ``gains`` are given, else pd, as :func:`replay`); a perturbation's push is not applied here."""
     mujoco = _mujoco()
     L = length if length is not None else length_scale(traj)
     mm = build_model(morph, traj, settings, L)
@@ -734,6 +736,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
 def _local_detail(loc: LocalReport) -> str:
     if not len(loc.start):
         return f"plan shorter than one {loc.horizon} s local replay"
-    return (f"{len(loc.start)} {loc.control} replays of {loc.horizon:.3g} s ({LOCAL_STEPS} plan steps) from the plan's own states: median base error "
+    return (f"{len(loc.start)} {loc.control} replays of {loc.horizon:.3g} s ({LOCAL_STEPS} plan steps) from the "
+            f"plan's own states: median base error "
             f"{np.median(loc.base_error):.3f} L (needs <= {LOCAL_BASE_TOL}), median joint error "
             f"{np.median(loc.joint_error):.3f} rad (needs <= {LOCAL_JOINT_TOL}); worst {loc.base_error.max():.3f} L")

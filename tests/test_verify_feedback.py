@@ -1,0 +1,296 @@
+"""verify with the plan's feedback law (gains.npz) and with model error (--perturb), in real MuJoCo.
+
+One small converged Finger Runner plan per module (as tests/test_sim_playback.py). Its feedback laws
+are built here from the Gains contract alone: the joint PD written as a K, scaled or zeroed versions of
+it, and random ones; the planner's own LQR is not needed.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitforge import cli, exitcodes
+from planner.gains import Gains
+from planner.trajectory import Trajectory, load_report
+from sim_playback.errors import ControlModeError, GainsMismatchError
+from urdf_io import load_character
+
+pytestmark = pytest.mark.mujoco
+mujoco = pytest.importorskip("mujoco")
+
+from sim_playback.control import FeedbackLaw  # noqa: E402
+from sim_playback.replay import (PERTURBATIONS, Perturbation, ReplaySettings, build_model,  # noqa: E402
+                                 length_scale, make_law, replay, replay_local, verify)
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory) -> Path:
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+
+    out = tmp_path_factory.mktemp("finger_runner")
+    res = plan(load_character("finger_runner"), PlanSettings(nodes=40, hm=0.01, distance=0.4), out, quiet=True)
+    assert res.converged
+    return out
+
+
+@pytest.fixture(scope="module")
+def case(plan_dir):
+    path = plan_dir / "trajectory.npz"
+    traj = Trajectory.load(path)
+    report = load_report(path)
+    return traj, load_character(traj.character), length_scale(traj, report), report
+
+
+def pd_gains(traj: Trajectory, kp: float, kd: float, rng=None) -> Gains:
+    """The joint PD as a feedback law: K = [-Kp on joint positions, -Kd on joint rates], u_ref the plan's
+    torques, x_ref the plan's state; state and joint order shuffled by ``rng`` (names carry the meaning)."""
+    nb = traj.n_base
+    act = [i for i in range(len(traj.tau_names)) if traj.joint_active[i]]
+    u_names = [traj.tau_names[i] for i in act]
+    x_names = list(traj.q_names) + [n + ".vel" for n in traj.q_names]
+    x_ref = np.concatenate([traj.q, traj.qd], axis=1)
+    xo, uo = np.arange(len(x_names)), np.arange(len(u_names))
+    if rng is not None:
+        xo, uo = rng.permutation(xo), rng.permutation(uo)
+    x_names, x_ref = [x_names[i] for i in xo], x_ref[:, xo]
+    u_names = [u_names[i] for i in uo]
+    K = np.zeros((traj.n_intervals, len(u_names), len(x_names)))
+    for i, n in enumerate(u_names):
+        K[:, i, x_names.index(n)] = -kp
+        K[:, i, x_names.index(n + ".vel")] = -kd
+    cols = [act[i] for i in uo]
+    return Gains(traj.t.copy(), tuple(x_names), x_ref, tuple(u_names), traj.tau[:, cols].copy(), K,
+                 traj.joint_effort_max[cols].copy()).validate()
+
+
+@pytest.fixture(scope="module")
+def pd_law(case, tmp_path_factory) -> tuple[Gains, Path]:
+    """The PD law, through a gains.npz file and back."""
+    traj, _, L, _ = case
+    kp, kd = ReplaySettings().gains(traj.mass, L)
+    path = tmp_path_factory.mktemp("gains") / "gains.npz"
+    pd_gains(traj, kp, kd, np.random.default_rng(1)).save(path)
+    return Gains.load(path), path
+
+
+def test_a_law_that_is_the_joint_pd_replays_as_pd_mode(case, pd_law):
+    traj, morph, L, _ = case
+    gains, _ = pd_law
+    a = replay(traj, morph, ReplaySettings(control="pd"), length=L)
+    b = replay(traj, morph, ReplaySettings(), length=L, gains=gains)        # feedback is the default
+    assert (a.control, b.control) == ("pd", "feedback")
+    assert a.settings.dt == b.settings.dt
+    assert np.abs(a.base_pos - b.base_pos).max() < 1e-9
+    assert np.abs(a.torque - b.torque).max() < 1e-6 and np.abs(a.torque).max() > 1.0
+    la = replay_local(traj, morph, ReplaySettings(control="pd"), length=L)
+    lb = replay_local(traj, morph, ReplaySettings(), length=L, gains=gains)
+    assert lb.control == "feedback" and np.allclose(la.base_error, lb.base_error, atol=1e-9)
+
+
+def test_the_law_interpolates_its_reference_and_saturates(case, pd_law):
+    """The torque written to MuJoCo is u_ref[k] + K[k] (x - x_ref(t)), x_ref linear within the
+    interval, x read from qpos/qvel by name, clipped at u_max (scaled by a torque-limit perturbation)."""
+    traj, morph, L, _ = case
+    g0, _ = pd_law
+    rng = np.random.default_rng(2)
+    K = rng.normal(0.0, 3.0, g0.K.shape)
+    u_max = np.full(len(g0.u_names), 1.5)
+    gains = replace(g0, K=K, u_max=u_max)
+    mm = build_model(morph, traj, ReplaySettings(), L)
+    data = mujoco.MjData(mm.model)
+    law = make_law(traj, mm, ReplaySettings(), L, gains)
+    assert isinstance(law, FeedbackLaw)
+    k, s = 7, 0.3
+    t = traj.t[k] + s * (traj.t[k + 1] - traj.t[k])
+    col = {n: i for i, n in enumerate(traj.q_names)}
+    x_ref = g0.x_ref[k] + s * (g0.x_ref[k + 1] - g0.x_ref[k])
+
+    def torque(dx):
+        x = x_ref + dx
+        for j, n in enumerate(g0.x_names):
+            c = col[n.removesuffix(".vel")]
+            if mm.qpos_idx[c] < 0:
+                continue
+            if n.endswith(".vel"):
+                data.qvel[mm.dof_idx[c]] = x[j]
+            else:
+                data.qpos[mm.qpos_idx[c]] = x[j]
+        data.time = t
+        law.apply(data)
+        jv = [mm.dof_idx[col[n]] for n in g0.u_names]
+        return data.qfrc_applied[jv].copy()
+
+    # on the interpolated reference the law gives the feed-forward of interval k (clipped)
+    assert np.allclose(torque(np.zeros(len(x_ref))), np.clip(g0.u_ref[k], -u_max, u_max), atol=1e-9)
+    dx = rng.normal(0.0, 0.05, len(x_ref))
+    want = np.clip(g0.u_ref[k] + K[k] @ dx, -u_max, u_max)
+    got = torque(dx)
+    assert np.allclose(got, want, atol=1e-9) and np.any(np.abs(want) == 1.5)
+    # a whole replay never exceeds the (perturbed) saturation, and reaches it
+    for scale in (1.0, 0.9):
+        p = Perturbation("limits", effort_scale=scale)
+        rep = replay(traj, morph, ReplaySettings(perturbation=p), length=L, gains=replace(g0, u_max=u_max))
+        peak = np.abs(rep.torque).max()
+        assert peak <= 1.5 * scale + 1e-12 and peak >= 1.5 * scale - 1e-9
+
+
+def test_a_zeroed_law_changes_the_replay_and_is_open_loop(case, pd_law):
+    traj, morph, L, _ = case
+    gains, _ = pd_law
+    fb = replay(traj, morph, ReplaySettings(), length=L, gains=gains)
+    zero = replay(traj, morph, ReplaySettings(), length=L, gains=gains.scaled(0.0))
+    ol = replay(traj, morph, ReplaySettings(control="open-loop"), length=L)
+    assert np.abs(fb.base_pos - zero.base_pos).max() > 5e-3
+    assert np.abs(fb.joint_error).max() < 0.5 * np.abs(zero.joint_error).max()
+    assert np.abs(zero.base_pos - ol.base_pos).max() < 1e-9
+
+
+def test_a_stiff_law_shortens_the_step_and_stays_stable(case, monkeypatch):
+    """Ten times the PD: unstable at the default 0.5 ms (MuJoCo steps applied forces explicitly), fine at
+    the step the law's gains ask for."""
+    import sim_playback.replay as rp
+
+    traj, morph, L, _ = case
+    kp, kd = ReplaySettings().gains(traj.mass, L)
+    stiff = pd_gains(traj, 10 * kp, 10 * kd)
+    s = ReplaySettings(clip_effort=False)
+    rep = replay(traj, morph, s, length=L, gains=stiff)
+    soft = replay(traj, morph, s, length=L, gains=pd_gains(traj, kp, kd))
+    assert rep.settings.dt < 2.5e-4 and soft.settings.dt == s.dt
+    assert not rep.fell and np.abs(rep.joint_error).max() <= np.abs(soft.joint_error).max()
+    monkeypatch.setattr(rp, "stable_dt", lambda mujoco, model, qpos, law, dt: dt)
+    assert replay(traj, morph, s, length=L, gains=stiff).fell
+
+
+def test_each_perturbation_changes_the_model_or_the_run(case):
+    traj, morph, L, _ = case
+    base = build_model(morph, traj, ReplaySettings(mu=5.0), L).model
+    for p in PERTURBATIONS:
+        if p.mass_scale != 1.0:
+            m = build_model(morph, traj, ReplaySettings(mu=5.0, perturbation=p), L).model
+            assert m.body_mass.sum() == pytest.approx(p.mass_scale * morph.total_mass, rel=1e-9)
+            assert np.allclose(m.body_inertia, p.mass_scale * base.body_inertia, rtol=1e-9)
+        if p.friction_scale != 1.0:
+            mm = build_model(morph, traj, ReplaySettings(mu=5.0, perturbation=p), L)
+            fr = mm.model.geom_friction[[mm.floor_id, *mm.sphere_ids], 0]
+            assert np.allclose(fr, 0.8 * 5.0)
+    eff = traj.joint_effort_max[traj.joint_active]
+    assert np.all(np.isfinite(eff))
+    weak = replay(traj, morph, ReplaySettings(perturbation=PERTURBATIONS[3], torque_scale=3.0), length=L)
+    assert np.all(np.abs(weak.torque[:, traj.joint_active]) <= 0.9 * eff + 1e-12)
+    assert np.any(np.abs(weak.torque[:, traj.joint_active]) >= 0.9 * eff - 1e-9)
+    push = PERTURBATIONS[4]
+    a = replay(traj, morph, ReplaySettings(), length=L)
+    b = replay(traj, morph, ReplaySettings(perturbation=push), length=L)
+    J = push.push_bw * traj.mass * 9.80665 * push.push_s
+    assert b.push_impulse[0] == pytest.approx(J, rel=0.02) and abs(b.push_impulse[1:]).max() == 0
+    t0, t1 = push.push_window(float(traj.t[-1]))
+    dv = np.gradient(b.base_pos[:, 0], b.t) - np.gradient(a.base_pos[:, 0], a.t)
+    assert np.abs(dv[b.t < t0 - 0.01]).max() < 1e-9                # nothing before the push
+    end = np.searchsorted(b.t, t1)
+    assert dv[end] > 0.5 * J / traj.mass                            # forward, about impulse / mass
+
+
+def test_gains_that_do_not_fit_the_plan_are_refused(case, pd_law):
+    traj, morph, L, _ = case
+    gains, _ = pd_law
+    with pytest.raises(GainsMismatchError, match="node times"):
+        replay(traj, morph, ReplaySettings(), length=L, gains=replace(gains, t=gains.t * 1.01))
+    bad = replace(gains, x_names=tuple("nope" if n == "base_x" else n for n in gains.x_names))
+    with pytest.raises(GainsMismatchError, match="'nope'"):
+        replay(traj, morph, ReplaySettings(), length=L, gains=bad)
+    with pytest.raises(ControlModeError, match="gains.npz"):
+        replay(traj, morph, ReplaySettings(control="feedback"), length=L)
+    with pytest.raises(ControlModeError, match="use one of"):
+        replay(traj, morph, ReplaySettings(control="lqr"), length=L)
+
+
+@pytest.fixture()
+def gains_dir(plan_dir, pd_law, tmp_path) -> Path:
+    """The plan with its (PD) feedback law beside it."""
+    for f in ("trajectory.npz", "report.json"):
+        shutil.copy(plan_dir / f, tmp_path / f)
+    shutil.copy(pd_law[1], tmp_path / "gains.npz")
+    return tmp_path
+
+
+def test_cli_verify_control_and_gains(plan_dir, gains_dir, tmp_path, capsys):
+    js = tmp_path / "v.json"
+    assert cli.main(["verify", str(gains_dir), "--json", str(js)]) == exitcodes.OK
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("control: feedback (feedback law ") and "verified (feedback)" in out
+    v = json.loads(js.read_text())
+    assert v["control"] == "feedback" and v["replay"]["control"] == "feedback"
+    assert {"replay_feedback", "replay_pd", "replay_open_loop"} <= set(v) and v["gains_file"].endswith("gains.npz")
+    assert v["perturbed"] is False and v["perturbations"] == []
+    code = cli.main(["verify", str(gains_dir), "--control", "pd", "--json", str(js)])
+    assert code == exitcodes.OK and json.loads(js.read_text())["control"] == "pd"
+    assert "MuJoCo replay, pd, checked" in capsys.readouterr().out
+    # no gains beside the plan: pd, and it says so; feedback then is an error
+    assert cli.main(["verify", str(plan_dir)]) == exitcodes.OK
+    assert "control: pd (no gains.npz beside the plan: joint PD)" in capsys.readouterr().out
+    assert cli.main(["verify", str(plan_dir), "--control", "feedback"]) == exitcodes.BAD_INPUT
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "--gains" in err
+
+
+def test_cli_verify_bad_gains_files(plan_dir, tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip")
+    other = tmp_path / "other.npz"
+    np.savez(other, t=np.arange(3.0))
+    traj = Trajectory.load(plan_dir / "trajectory.npz")
+    short = tmp_path / "short.npz"
+    g = pd_gains(traj, 1.0, 0.1)
+    Gains(g.t[:5], g.x_names, g.x_ref[:5], g.u_names, g.u_ref[:4], g.K[:4], g.u_max).save(short)
+    for path, words in ((tmp_path / "missing.npz", "no such file"), (bad, "not a readable"),
+                        (other, "not a gains file"), (short, "node times")):
+        assert cli.main(["verify", str(plan_dir), "--gains", str(path)]) == exitcodes.BAD_INPUT
+        cap = capsys.readouterr()
+        assert len(cap.err.strip().splitlines()) == 1 and words in cap.err and str(path) in cap.err, cap.err
+        assert cap.out == ""
+
+
+def test_cli_verify_perturb_in_the_json(gains_dir, tmp_path, capsys):
+    js = tmp_path / "v.json"
+    code = cli.main(["verify", str(gains_dir), "--perturb", "--json", str(js)])
+    out = capsys.readouterr().out
+    v = json.loads(js.read_text())
+    names = [p["name"] for p in v["perturbations"]]
+    assert v["perturbed"] is True and names == [p.name for p in PERTURBATIONS]
+    checks = {c["name"]: c["ok"] for c in v["checks"]}
+    assert all(checks[f"perturb:{n}"] == p["ok"] for n, p in zip(names, v["perturbations"]))
+    assert all(p["replay"]["control"] == "feedback" and p["replay"]["perturbation"] == p["name"]
+               for p in v["perturbations"])
+    assert (code == exitcodes.OK) == all(checks.values()) == v["verifies"]
+    assert sum(line.strip().startswith(("PASS perturb:", "FAIL perturb:")) for line in out.splitlines()) == 5
+    push = next(p for p in v["perturbations"] if p["name"] == "push-0.2bw")
+    assert push["replay"]["push_impulse_Ns"][0] > 0
+
+
+def test_animate_replay_uses_the_law(gains_dir, plan_dir, tmp_path, monkeypatch):
+    import sim_playback.animate as anim
+
+    seen = []
+    real = anim.replay_motion
+    monkeypatch.setattr(anim, "replay_motion", lambda rep, *a, **k: seen.append(rep.control) or real(rep, *a, **k))
+    for d in (gains_dir, plan_dir):
+        assert cli.main(["animate", str(d), "--out", str(tmp_path / "a.gif"), "--fps", "4", "--size", "80x60",
+                         "--replay", "--quiet"]) == 0
+    assert seen == ["feedback", "pd"]
+
+
+def test_verify_api_checks_the_chosen_control(case, pd_law):
+    traj, morph, _, report = case
+    gains, _ = pd_law
+    v = verify(traj, morph, report, gains=gains, perturb=(Perturbation("push", push_bw=0.2),))
+    assert v.control == "feedback" and list(v.replays) == ["feedback", "pd", "open-loop"]
+    assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
+    assert [c.name for c in v.checks] == ["residuals", "distance", "fall", "local", "perturb:push"]
+    assert "feedback replay covered" in v.checks[1].detail
