@@ -294,3 +294,33 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
     assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
     assert [c.name for c in v.checks] == ["residuals", "distance", "fall", "local", "perturb:push"]
     assert "feedback replay covered" in v.checks[1].detail
+
+
+@pytest.mark.parametrize("name,mode", [("quad3d", "3d"), ("arm3d", "sagittal")])
+def test_the_law_measures_the_plan_state_by_name(name, mode):
+    """3d base angles and joints a sagittal plan holds (welded: their planned value, rate 0) read back
+    from MuJoCo as the plan's own state, and the PD law as K replays as pd mode there too."""
+    from test_sim_playback import DATA, _synthetic
+
+    from planner.dynamics import get_dynamics
+
+    morph = load_character(DATA / f"{name}.toml")
+    lay = get_dynamics(morph, mode).layout
+    q = np.random.default_rng(3).uniform(-0.5, 0.5, lay.nq)
+    q[lay.q_names.index("base_z")] = 1.0
+    traj = _synthetic(morph, mode, q, str(DATA / f"{name}.toml"))
+    qd = np.random.default_rng(4).normal(0.0, 0.3, traj.qd.shape)
+    qd[:, traj.n_base:][:, ~traj.joint_active] = 0.0
+    traj = replace(traj, qd=qd)
+    gains = pd_gains(traj, 5.0, 0.2, np.random.default_rng(5))
+    mm = build_model(morph, traj, ReplaySettings(), 0.5)
+    data = mujoco.MjData(mm.model)
+    act = mm.qpos_idx >= 0
+    data.qpos[mm.qpos_idx[act]] = traj.q[0][act]
+    data.qvel[mm.dof_idx[act]] = traj.qd[0][act]
+    law = make_law(traj, mm, ReplaySettings(), 0.5, gains)
+    assert np.allclose(law.state(data), gains.x_ref[0], atol=1e-12)
+    a = replay(traj, morph, ReplaySettings(control="pd", kp=5.0 / (traj.mass * 9.80665 * 0.5)), length=0.5)
+    kp, kd = a.kp, a.kd
+    b = replay(traj, morph, ReplaySettings(), length=0.5, gains=pd_gains(traj, kp, kd))
+    assert np.abs(a.body_pos - b.body_pos).max() < 1e-12 and np.abs(a.torque - b.torque).max() < 1e-9
