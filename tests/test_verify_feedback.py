@@ -149,6 +149,8 @@ def test_a_zeroed_law_changes_the_replay_and_is_open_loop(case, pd_law):
     assert np.abs(fb.base_pos - zero.base_pos).max() > 5e-3
     assert np.abs(fb.joint_error).max() < 0.5 * np.abs(zero.joint_error).max()
     assert np.abs(zero.base_pos - ol.base_pos).max() < 1e-9
+    flipped = replay(traj, morph, ReplaySettings(), length=L, gains=gains.scaled(-1.0))   # positive feedback
+    assert np.abs(flipped.joint_error).max() > 2 * np.abs(fb.joint_error).max()
 
 
 def test_a_stiff_law_shortens_the_step_and_stays_stable(case, monkeypatch):
