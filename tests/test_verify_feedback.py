@@ -296,6 +296,10 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
     assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
     assert [c.name for c in v.checks] == ["residuals", "distance", "fall", "local", "perturb:push"]
     assert "feedback replay covered" in v.checks[1].detail
+    from gaitforge.cmd_sim import CONTROLS
+    from sim_playback import control
+
+    assert CONTROLS == control.CONTROLS                 # the CLI's choices are the replay's modes
 
 
 @pytest.mark.parametrize("name,mode", [("quad3d", "3d"), ("arm3d", "sagittal")])
