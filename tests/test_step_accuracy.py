@@ -1,0 +1,143 @@
+"""planner.step_accuracy: continuous-time error of each step of a plan."""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from plan_support import hopper, integrated_plan, make_traj
+from planner.dynamics import GRAVITY, get_dynamics
+from planner.step_accuracy import StepAccuracy, step_errors
+from urdf_io import load_character
+
+DATA = Path(__file__).parent / "data"
+
+
+def _exact_hopper(n=8, seed=0):
+    """A hopper plan in flight, every node the fine integration of the one before, with random torques
+    and contact forces (so that J^T F matters) and variable steps."""
+    m = hopper()
+    lay = get_dynamics(m, "sagittal").layout
+    rng = np.random.default_rng(seed)
+    h = rng.uniform(0.01, 0.03, n)
+    tau = rng.uniform(-2, 2, (n, lay.nj))
+    F = np.zeros((n, 1, 3))
+    F[:, 0, 0], F[:, 0, 2] = rng.uniform(-5, 5, n), rng.uniform(0, 20, n)
+    q0 = np.array([0.0, 0.5, 0.1, 0.3, 0.6])
+    qd0 = np.array([1.0, 0.5, -1.0, 2.0, -3.0])
+    return m, integrated_plan(m, "sagittal", q0, qd0, h, tau, F)
+
+
+def test_a_plan_that_is_the_integration_of_its_dynamics_has_no_step_error():
+    m, traj = _exact_hopper()
+    acc = step_errors(traj, get_dynamics(m, "sagittal"))
+    assert isinstance(acc, StepAccuracy) and len(acc.joint_error) == traj.n_intervals
+    assert np.abs(traj.q[1:, 3:] - traj.q[:-1, 3:]).max() > 0.02        # the joints do move
+    assert acc.worst < 1e-7 and acc.base_pos_error.max() < 1e-8 and acc.base_angle_error.max() < 1e-8   # RK4: ~h^4
+    assert acc.joint_rate_error.max() < 1e-6
+    assert acc.substep <= 5e-4 and acc.meets_target
+
+
+def test_the_contact_forces_and_torques_are_applied():
+    """The same plan with the forces or the torques dropped no longer matches its own integration."""
+    m, traj = _exact_hopper()
+    dyn = get_dynamics(m, "sagittal")
+    no_f = step_errors(replace(traj, contact_force=np.zeros_like(traj.contact_force)), dyn)
+    no_tau = step_errors(replace(traj, tau=np.zeros_like(traj.tau)), dyn)
+    assert no_f.base_pos_error.max() > 1e-4 and no_f.worst > 1e-3
+    assert no_tau.worst > 1e-3
+
+
+def test_backward_euler_free_fall_is_off_by_g_h2_over_2_per_step():
+    """A body falling freely (no torque, no force, no rotation) planned by backward Euler:
+    q[k+1] = q[k] + h qd[k+1], qd[k+1] = qd[k] - g h. Exact integration drops it g h^2 / 2 less."""
+    m = hopper()
+    lay = get_dynamics(m, "sagittal").layout
+    h = np.array([0.005, 0.01, 0.02, 0.03, 0.02])
+    N = len(h)
+    q, qd = np.zeros((N + 1, lay.nq)), np.zeros((N + 1, lay.nq))
+    q[0] = [0.0, 1.0, 0.1, 0.3, 0.6]
+    qd[0] = [0.5, 2.0, 0.0, 0.0, 0.0]
+    for k in range(N):
+        qd[k + 1] = qd[k] + h[k] * np.array([0.0, -GRAVITY, 0.0, 0.0, 0.0])
+        q[k + 1] = q[k] + h[k] * qd[k + 1]
+    traj = make_traj(m, "sagittal", np.concatenate([[0], np.cumsum(h)]), q, qd, np.zeros((N, lay.nj)),
+                     np.zeros((N, 1, 3)))
+    acc = step_errors(traj, get_dynamics(m, "sagittal"))
+    assert np.allclose(acc.base_pos_error, GRAVITY * h**2 / 2, rtol=1e-7, atol=1e-12)
+    assert acc.worst < 1e-10 and acc.base_angle_error.max() < 1e-10 and acc.joint_rate_error.max() < 1e-9
+    # the test's own integration is converged: a four times finer substep gives the same errors
+    fine = step_errors(traj, get_dynamics(m, "sagittal"), substep=1.25e-4)
+    assert fine.n_substeps > acc.n_substeps and np.allclose(fine.base_pos_error, acc.base_pos_error, rtol=1e-9)
+
+
+def test_substep_convergence_on_a_moving_plan():
+    """Errors of a (deliberately wrong) moving plan change by less than 1e-7 rad between 1 ms and 0.25 ms."""
+    m, traj = _exact_hopper(seed=2)
+    bad = replace(traj, tau=traj.tau * 1.5)
+    dyn = get_dynamics(m, "sagittal")
+    a, b = step_errors(bad, dyn, substep=1e-3), step_errors(bad, dyn, substep=2.5e-4)
+    assert a.worst > 1e-3
+    assert np.abs(a.joint_error - b.joint_error).max() < 1e-7
+
+
+def test_a_corrupted_node_is_flagged_at_its_step():
+    m, traj = _exact_hopper()
+    q = traj.q.copy()
+    q[6, traj.q_names.index("knee")] += 0.05
+    acc = step_errors(replace(traj, q=q), get_dynamics(m, "sagittal"))
+    s = acc.summary()["joint_error_rad"]
+    assert s["worst_step"] == 5 and s["worst_joint"] == "knee"
+    assert abs(acc.joint_error[5] - 0.05) < 1e-6
+    others = np.delete(acc.joint_error, [5, 6])            # step 6 starts from the corrupted node
+    assert others.max() < 1e-7 and acc.median < 1e-8 and not acc.meets_target   # p90 catches it
+
+
+def test_3d_exact_plan_and_a_rotated_node():
+    m = load_character(DATA / "quad3d.toml")
+    lay = get_dynamics(m, "3d").layout
+    rng = np.random.default_rng(1)
+    n = 4
+    q0 = np.zeros(lay.nq)
+    q0[2], q0[3:6] = 0.6, [0.1, -0.2, 0.3]
+    qd0 = rng.uniform(-1, 1, lay.nq)
+    F = np.zeros((n, len(m.contacts), 3))
+    F[:, 0] = [3.0, -2.0, 15.0]
+    traj = integrated_plan(m, "3d", q0, qd0, np.full(n, 0.02), rng.uniform(-1, 1, (n, lay.nj)), F, n_ref=60)
+    dyn = get_dynamics(m, "3d")
+    acc = step_errors(traj, dyn)
+    assert acc.worst < 1e-8 and acc.base_angle_error.max() < 1e-8 and acc.base_pos_error.max() < 1e-8
+    q = traj.q.copy()
+    q[2, traj.q_names.index("base_roll")] += 0.01
+    bad = step_errors(replace(traj, q=q), dyn)
+    assert abs(bad.base_angle_error[1] - 0.01) < 1e-6 and bad.base_pos_error[1] < 1e-8
+
+
+def test_to_dict_is_strict_json_and_the_mode_must_match():
+    m, traj = _exact_hopper(n=3)
+    d = step_errors(traj, get_dynamics(m, "sagittal")).to_dict()
+    back = json.loads(json.dumps(d, allow_nan=False))
+    assert len(back["per_step"]["joint_error_rad"]) == 3 and back["joint_error_rad"]["max"] < 1e-8
+    assert set(back["joint_error_rad"]) >= {"median", "p90", "max", "worst_step"}
+    with pytest.raises(ValueError, match="mode"):
+        step_errors(traj, get_dynamics(m, "3d"))
+
+
+def test_a_150_step_plan_takes_well_under_a_second_or_two():
+    m = load_character("canine")
+    dyn = get_dynamics(m, "sagittal")
+    lay = dyn.layout
+    rng = np.random.default_rng(0)
+    N = 150
+    q = np.zeros((N + 1, lay.nq)) + rng.uniform(-0.2, 0.2, (N + 1, lay.nq))
+    q[:, 1] = 0.6
+    traj = make_traj(m, "sagittal", np.linspace(0, 3.0, N + 1), q, rng.uniform(-1, 1, (N + 1, lay.nq)),
+                     rng.uniform(-5, 5, (N, lay.nj)), rng.uniform(0, 30, (N, len(m.contacts), 3)))
+    t0 = time.perf_counter()
+    acc = step_errors(traj, dyn)
+    assert time.perf_counter() - t0 < 3.0          # ~0.25 s alone on one core; margin for a shared machine
+    assert acc.n_substeps == 40 and np.all(np.isfinite(acc.joint_error))
