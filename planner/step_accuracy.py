@@ -183,6 +183,7 @@ def step_errors(traj: Trajectory, dyn: Dynamics, substep: float = 5e-4, threads:
 
 
 def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    """Rotation angle (rad) of Ra^T Rb."""
-    c = 0.5 * (np.trace(Ra.T @ Rb) - 1.0)
-    return float(math.acos(min(1.0, max(-1.0, c))))
+    """Rotation angle (rad) of Ra^T Rb, accurate for small angles."""
+    R = Ra.T @ Rb
+    s = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(math.atan2(s, 0.5 * (np.trace(R) - 1.0)))
