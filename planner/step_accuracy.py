@@ -99,7 +99,7 @@ class StepAccuracy:
 
 def step_function(dyn: Dynamics, n_substeps: int) -> ca.Function:
     """``step(x, tau, F, h) -> x_end``: n_substeps of RK4 of the continuous dynamics over a step of h s
-    from x = [q; qd] with tau (nj) and F (3, nc) held; an expanded SX function."""
+    from x = [q; qd] with tau (nj) and F (3, nc) held (an SX RK4 substep, ``mapaccum`` over n)."""
     lay = dyn.layout
     nq, nj, nc = lay.nq, lay.nj, len(dyn.contact_names)
     q, v = ca.SX.sym("q", nq), ca.SX.sym("qd", nq)
@@ -115,7 +115,8 @@ def step_function(dyn: Dynamics, n_substeps: int) -> ca.Function:
     k4q, k4v = v + dt * k3v, acc(q + dt * k3q, v + dt * k3v, tau, F)
     x1 = ca.vertcat(q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q), v + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
     sub = ca.Function("rk4", [ca.vertcat(q, v), tau, F, dt], [x1]).expand()
-    x, h = ca.SX.sym("x", 2 * nq), ca.SX.sym("h")
+    # MX around the mapped SX substep, so that the n substeps are one call node, not n inlined copies
+    x, tau, F, h = ca.MX.sym("x", 2 * nq), ca.MX.sym("tau", nj), ca.MX.sym("F", 3, nc), ca.MX.sym("h")
     n = int(n_substeps)
     out = sub.mapaccum(n)(x, ca.repmat(tau, 1, n), ca.repmat(F, 1, n), ca.repmat(h / n, 1, n))
     return ca.Function("step", [x, tau, F, h], [out[:, -1]], ["x", "tau", "F", "h"], ["x_end"])
