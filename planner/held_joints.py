@@ -118,6 +118,8 @@ def held_torques(traj: Trajectory, morph: Morphology, integrator: str = "backwar
     lay = dyn.layout
     if lay.mode != "3d":
         raise ValueError("held_torques needs the 3d dynamics (get_dynamics(morph, '3d'))")
+    if tuple(traj.contact_names) != tuple(dyn.contact_names):
+        raise ValueError(f"the plan's contacts {traj.contact_names} differ from the character's {dyn.contact_names}")
     names = list(traj.q_names)
     missing = [n for n in lay.joint_names if n not in names]
     if missing:

@@ -126,6 +126,8 @@ def _columns(traj: Trajectory, dyn: Dynamics) -> tuple[np.ndarray, np.ndarray]:
     """Columns of traj.q and of traj.tau of the dynamics layout's coordinates and joints."""
     if traj.mode != dyn.layout.mode:
         raise ValueError(f"the plan is in {traj.mode} mode, the dynamics in {dyn.layout.mode}")
+    if tuple(traj.contact_names) != tuple(dyn.contact_names):
+        raise ValueError(f"the plan's contacts {traj.contact_names} differ from the dynamics' {dyn.contact_names}")
     names, tn = list(traj.q_names), list(traj.tau_names)
     try:
         return (np.array([names.index(n) for n in dyn.layout.q_names], dtype=int),

@@ -46,7 +46,7 @@ def step_check(traj: Trajectory, morph: Morphology, substep: float = 5e-4, *,
     L = length if length is not None else length_scale(traj)
     mm = build_model(morph, traj, ReplaySettings(dt=substep), L)
     model = mm.model
-    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     data = mujoco.MjData(model)
     act = np.flatnonzero(mm.qpos_idx >= 0)
     qadr, vadr = mm.qpos_idx[act], mm.dof_idx[act]

@@ -125,6 +125,8 @@ def test_to_dict_is_strict_json_and_the_mode_must_match():
     assert set(back["joint_error_rad"]) >= {"median", "p90", "max", "worst_step"}
     with pytest.raises(ValueError, match="mode"):
         step_errors(traj, get_dynamics(m, "3d"))
+    with pytest.raises(ValueError, match="contacts"):
+        step_errors(replace(traj, contact_names=("toe",)), get_dynamics(m, "sagittal"))
 
 
 def test_a_150_step_plan_takes_well_under_a_second_or_two():
