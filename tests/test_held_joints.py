@@ -145,3 +145,35 @@ def test_no_limit_is_null_in_json_and_3d_plans_hold_nothing():
     t3 = make_traj(m, "3d", [0, 0.02, 0.04], q, np.zeros_like(q), np.zeros((2, lay.nj)), np.zeros((2, 4, 3)))
     res = held_torques(t3, m)
     assert res.names == () and res.torque.shape == (2, 0) and res.over_limit == []
+
+
+@pytest.fixture(scope="module")
+def quad3d_sagittal_plan(tmp_path_factory):
+    """A real sagittal plan (IPOPT, 20 nodes) of the test quadruped whose hip roll, neck yaw and oblique
+    tail are held."""
+    from pathlib import Path
+
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+    from urdf_io import load_character
+
+    m = load_character(Path(__file__).parent / "data" / "quad3d.toml")
+    out = tmp_path_factory.mktemp("quad3d_sag")
+    res = plan(m, PlanSettings(mode="sagittal", nodes=20, distance=0.3, mu=0.8), out, quiet=True)
+    assert res.converged
+    from planner.trajectory import Trajectory
+
+    return m, Trajectory.load(out / "trajectory.npz")
+
+
+def test_a_real_sagittal_plan_its_own_equations_hold_and_the_held_joints_are_reported(quad3d_sagittal_plan):
+    m, traj = quad3d_sagittal_plan
+    res = held_torques(traj, m, "backward")
+    mg = traj.mass * GRAVITY
+    assert res.max_in_plane_residual < 1e-5 * mg              # the plan's own (backward Euler) rows, ~0
+    assert held_torques(traj, m, "forward").max_in_plane_residual > 1e-2 * mg   # evaluated elsewhere: not
+    assert set(res.names) == {"LF_hip_roll", "RF_hip_roll", "LH_hip_roll", "RH_hip_roll", "neck_yaw", "tail_joint"}
+    peak = {j.name: j.peak_abs_torque for j in res.joints}
+    assert peak["LF_hip_roll"] < 1e-6                         # legs in their plane, feet below the hips
+    assert peak["tail_joint"] > 1e-3                          # an oblique axis carries the tail's weight
+    assert np.abs(traj.tau[:, traj.tau_names.index("tail_joint")]).max() == 0.0   # which the plan says is 0
