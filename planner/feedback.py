@@ -3,8 +3,9 @@
 Each interval k of a plan is a discrete map x_k+1 = Phi_k(x_k, u_k) defined implicitly by the same
 rows the planner solved (``planner.transcription``: integration and the dynamics at every stage), with
 the interval's contacts as the plan has them: a contact loaded in the plan (normal force above
-``LOADED`` body weights) keeps touching the ground at the end of the step and slips exactly as planned
-(its force becomes an unknown, a Lagrange multiplier); the others keep their planned (zero) force.
+``LOADED`` body weights) ends the step with its planned velocity (zero when it sticks), as in
+velocity-level time stepping (an inelastic contact: an error in its position persists, one in its
+velocity is absorbed), and its force becomes an unknown; the others keep their planned (zero) force.
 The implicit function theorem on G(z; x_k, u_k) = 0, z = (x_k+1, stage accelerations, contact
 forces), gives A_k = dx_k+1/dx_k and B_k = dx_k+1/du_k exactly from CasADi's Jacobians; a backward
 Riccati recursion gives the gains (for a loopable cycle, iterated over periods until periodic).
@@ -64,8 +65,7 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
     tau = ca.SX.sym("tau", nj)
     Fp = ca.SX.sym("Fp", 3, nc)                # planned force of every contact, N
     pin = ca.SX.sym("pin", nc)                 # 1: pinned, 0: planned force kept
-    zt = ca.SX.sym("zt", nc)                   # planned end height of each contact
-    slip = ca.SX.sym("slip", 2, nc)            # planned tangential displacement over the step
+    vt = ca.SX.sym("vt", 3, nc)                # planned velocity of each contact point at node k+1
     h = ca.SX.sym("dt")
     if mode == "3d":
         Fl = lam * mg
@@ -75,16 +75,16 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
     inv = ca.DM(1.0 / row_scale)
     rows = [trans.integration(qk, vk, qk1, vk1, e, h, acc), trans.internal(qk, vk, e, h, acc)]
     rows += [inv * dyn.id_residual(st.q, st.v, st.a, tau, F) for st in trans.stages(qk, vk, qk1, vk1, e, h, acc)]
-    P0, P1 = dyn.contact_pos(qk), dyn.contact_pos(qk1)
-    tang = (P1[0:2, :] - P0[0:2, :] - slip) / length
-    normal = (P1[2, :] - zt.T) / length
-    pin_rows = ca.vertcat(tang, normal) if mode == "3d" else ca.vertcat(tang[0, :], normal)
+    # velocity-level contact (Stewart-Trinkle time stepping): a loaded contact ends the step moving as
+    # planned; an error in its position persists rather than being undone within one step
+    dv = (dyn.contact_vel(qk1, vk1) - vt) / np.sqrt(GRAVITY * length)
+    pin_rows = dv if mode == "3d" else ca.vertcat(dv[0, :], dv[2, :])
     # unpinned contacts: their multiplier rows read lam = 0, so the system stays square
     rows.append(ca.vec(pin_rows * ca.repmat(pin.T, d, 1) + lam * ca.repmat(1 - pin.T, d, 1)))
     G = ca.vertcat(*rows)
     z = ca.vertcat(qk1, vk1, e, ca.vec(lam))
     x = ca.vertcat(qk, vk)
-    p = ca.vertcat(ca.vec(Fp), pin, zt, ca.vec(slip), h)
+    p = ca.vertcat(ca.vec(Fp), pin, ca.vec(vt), h)
     return ca.Function("lin", [z, x, tau, p], [G, ca.jacobian(G, z), ca.jacobian(G, x), ca.jacobian(G, tau)]), ne, d
 
 
@@ -120,9 +120,8 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
             lam[1] = Fw[k, 1] / mg
         lam[-1] = Fz
         lam *= pin
-        P0 = traj.contact_pos[k].T
-        P1 = traj.contact_pos[k + 1].T
-        p = np.concatenate([Fw[k].T.ravel(), pin, P1[2], (P1[:2] - P0[:2]).T.ravel(), [dt[k]]])
+        vt = np.array(dyn.contact_vel(q[k + 1], qd[k + 1]))
+        p = np.concatenate([Fw[k].T.ravel(), pin, vt.T.ravel(), [dt[k]]])
         z = np.concatenate([q[k + 1], qd[k + 1], E[:, k], lam.T.ravel()])
         G, Gz, Gx, Gu = (np.array(a) for a in fun(z, np.concatenate([q[k], qd[k]]), tau[k], p))
         worst = max(worst, float(np.abs(G).max()))

@@ -12,8 +12,9 @@ is evaluated with qdd = (qd[k+1] - qd[k]) / h_k, the step's planned torques tau_
 contact forces F_k (y component 0). The state (q, qd) is taken where the plan's transcription
 evaluates its dynamics (as ``planner.nlp`` and ``planner.residuals`` do): node k for ``forward``,
 node k+1 for ``backward`` and ``trapezoidal`` (whose dynamics rows are backward Euler's; only its
-position update is trapezoidal), the mean of nodes k and k+1 for ``midpoint`` and for any other
-(collocation-type) name. Then
+position update is trapezoidal), the mean of nodes k and k+1 for ``midpoint``, and every stage of a
+collocation (its stage states and accelerations solved from the plan; per step the largest value
+over the stages is kept). Then
 
 - a held joint's entry of r is the torque (N m; N for a slider) it must exert to stay still;
 - the base rows base_y (N, along world y), base_roll and base_yaw (N m: moments about the base
@@ -97,14 +98,37 @@ class HeldTorques:
         }
 
 
-def _points(traj: Trajectory, integrator: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(q, qd) (N, nq_traj) at the dynamics point of each step, and its time (N,)."""
+def _points(traj: Trajectory, integrator: str, morph: Morphology) -> list[tuple[np.ndarray, ...]]:
+    """Per dynamics point of the transcription: (q, qd, qdd) (N, nq_traj) and its time (N,).
+
+    The Euler family has one point per step, with qdd = (qd[k+1] - qd[k]) / h; a collocation has one
+    per stage, with the stage states and accelerations solved from the plan (planner.residuals)."""
+    from planner.transcription import get_transcription
+
     q, qd, t = traj.q, traj.qd, traj.t
+    h = np.diff(t)
+    acc = (qd[1:] - qd[:-1]) / h[:, None]
+    trans = get_transcription(integrator)
     if integrator == "forward":
-        return q[:-1], qd[:-1], t[:-1]
+        return [(q[:-1], qd[:-1], acc, t[:-1])]
     if integrator in ("backward", "trapezoidal"):
-        return q[1:], qd[1:], t[1:]
-    return 0.5 * (q[:-1] + q[1:]), 0.5 * (qd[:-1] + qd[1:]), 0.5 * (t[:-1] + t[1:])
+        return [(q[1:], qd[1:], acc, t[1:])]
+    if not trans.n_extra(1):
+        return [(0.5 * (q[:-1] + q[1:]), 0.5 * (qd[:-1] + qd[1:]), acc, 0.5 * (t[:-1] + t[1:]))]
+    from planner.residuals import layout_columns, stage_states
+
+    dyn = get_dynamics(morph, traj.mode)
+    cols = layout_columns(traj, dyn)
+    jc = [list(traj.tau_names).index(n) for n in dyn.layout.joint_names]
+    L = max(0.05, float(traj.base_pos[0, 2]))
+    out = []
+    for Q, V, A, c in stage_states(dyn, trans, q[:, cols], qd[:, cols], traj.tau[:, jc],
+                                   np.transpose(traj.contact_force, (0, 2, 1)), h, L):
+        full = [np.tile(q[0], (len(h), 1)), np.zeros((len(h), q.shape[1])), np.zeros((len(h), q.shape[1]))]
+        for arr, src in zip(full, (Q, V, A)):
+            arr[:, cols] = src
+        out.append((*full, t[:-1] + c * h))
+    return out
 
 
 def held_torques(traj: Trajectory, morph: Morphology, integrator: str = "backward", *,
@@ -125,9 +149,6 @@ def held_torques(traj: Trajectory, morph: Morphology, integrator: str = "backwar
     if missing:
         raise ValueError(f"the plan lacks joints {', '.join(missing)} of this character")
     N = traj.n_intervals
-    h = np.diff(traj.t)
-    qp, vp, tp = _points(traj, integrator)
-    acc = (traj.qd[1:] - traj.qd[:-1]) / h[:, None]
     cols = [names.index(n) if n in names else -1 for n in lay.q_names]
 
     def to3d(a):
@@ -140,7 +161,14 @@ def held_torques(traj: Trajectory, morph: Morphology, integrator: str = "backwar
     tn = list(traj.tau_names)
     tau = traj.tau[:, [tn.index(n) for n in lay.joint_names]]
     F = np.concatenate(list(traj.contact_force.transpose(0, 2, 1)), axis=1)     # 3 x (N nc)
-    r = np.array(dyn.id_residual.map(N)(to3d(qp).T, to3d(vp).T, to3d(acc).T, tau.T, F)).reshape(lay.nq, N).T
+    r, tp = None, None
+    for qp, vp, acc, tq in _points(traj, integrator, morph):
+        rs = np.array(dyn.id_residual.map(N)(to3d(qp).T, to3d(vp).T, to3d(acc).T, tau.T, F)).reshape(lay.nq, N).T
+        if r is None:
+            r, tp = rs, tq
+        else:                 # several stages per step: keep, per step and row, the largest in magnitude
+            pick = np.abs(rs) > np.abs(r)
+            r = np.where(pick, rs, r)
     active = dict(zip(traj.tau_names, traj.joint_active))
     held = [n for n in lay.joint_names if not active[n]] if traj.mode == "sagittal" else []
     base_rows = [lay.q_names.index(n) for n in OUT_OF_PLANE]

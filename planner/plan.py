@@ -296,6 +296,7 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
         "effort_energy": effort_energy(traj),
         "mass_kg": m.total_mass,
     }
+    report.update(plan_physics(m, traj, dyn, s.integrator))
     gains = None
     if not interrupted:
         from planner.feedback import LQRWeights, lqr_gains
@@ -317,6 +318,22 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
         tmp.replace(out / "report.json")
     return PlanResult(trajectory=traj, report=report, converged=converged, interrupted=bool(interrupted),
                       status=status, out_dir=out, gains=gains)
+
+
+def plan_physics(m: Morphology, traj: Trajectory, dyn: Dynamics, integrator: str,
+                 limits: dict[str, float] | None = None) -> dict:
+    """What a plan asks of physics, for report.json: each step's continuous-time error (each step
+    integrated finely under its held torque and force, against the next node), the contacts' loads
+    (peak force, loading rate, duty factor) and, in sagittal mode, the torques the held joints need."""
+    from planner.held_joints import held_torques
+    from planner.loads import contact_loads
+    from planner.step_accuracy import step_errors
+
+    out = {"step_accuracy": step_errors(traj, dyn).to_dict(per_step=False),
+           "loads": contact_loads(traj).to_dict()}
+    if traj.mode == "sagittal":
+        out["held_joints"] = held_torques(traj, m, integrator, limits=limits).to_dict()
+    return out
 
 
 def _strict_json(o):

@@ -163,6 +163,27 @@ def stage_accelerations(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: 
     return np.array(rf.map(N)(E0, _params(q, qd, tau, F, dt)))
 
 
+def stage_states(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
+                 F: np.ndarray, dt: np.ndarray, length: float) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
+    """Per stage of the transcription: (Q, V, A) each (N, nq) where its dynamics hold, and the stage's
+    place c in the interval (0..1), with the stage accelerations solved as ``stage_accelerations``."""
+    import casadi as ca
+
+    nq, N = q.shape[1], len(dt)
+    qk, vk, qk1, vk1 = (ca.SX.sym(n, nq) for n in ("qk", "vk", "qk1", "vk1"))
+    e, h = ca.SX.sym("e", trans.n_extra(nq)), ca.SX.sym("dt")
+    st = trans.stages(qk, vk, qk1, vk1, e, h, 9.81 / length)
+    f = ca.Function("stages", [e, qk, vk, qk1, vk1, h], [ca.vertcat(s.q, s.v, s.a) for s in st]).map(N)
+    E = stage_accelerations(dyn, trans, q, qd, tau, F, dt, length)
+    outs = f(E, q[:-1].T, qd[:-1].T, q[1:].T, qd[1:].T, dt[None, :])
+    outs = outs if isinstance(outs, (list, tuple)) else [outs]
+    res = []
+    for s, o in zip(st, outs):
+        o = np.array(o)
+        res.append((o[:nq].T, o[nq:2 * nq].T, o[2 * nq:].T, s.c))
+    return res
+
+
 def step_defects(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: np.ndarray, tau: np.ndarray,
                  F: np.ndarray, dt: np.ndarray, row_scale: np.ndarray, length: float) -> tuple[float, float]:
     """(max scaled dynamics defect, max integration defect) of the nodes under ``trans``.
@@ -170,11 +191,15 @@ def step_defects(dyn: Dynamics, trans: Transcription, q: np.ndarray, qd: np.ndar
     q, qd (N+1, nq); tau (N, nj); F (N, 3, nc) world N; dt (N,). The Euler family has no hidden
     variables: both rows are evaluated at the nodes. A collocation's stage accelerations are not in the
     saved plan: they are solved from the stage dynamics (Newton) given node k, its torque and force,
-    so its dynamics hold exactly and the integration rows (m, rad, m/s, rad/s) measure the plan."""
+    so its dynamics hold exactly and the integration rows measure the plan: position rows in m or
+    rad, rate rows times the step (the position a rate's defect makes over the step), so that both
+    meet the one tolerance."""
     import casadi as ca
 
     nq, N = q.shape[1], len(dt)
     e, p, dyn_rows, internal, integ = _step_symbols(dyn, trans, nq, tau.shape[1], F.shape[2], row_scale, length)
     E = stage_accelerations(dyn, trans, q, qd, tau, F, dt, length)
     D, I = ca.Function("rows", [e, p], [dyn_rows, ca.vertcat(integ, internal)]).map(N)(E, _params(q, qd, tau, F, dt))
-    return float(np.abs(np.array(D)).max()), float(np.abs(np.array(I)).max())
+    I = np.abs(np.array(I))
+    I[trans.rate_rows(nq)] *= dt          # a rate's defect as the position it makes over the step
+    return float(np.abs(np.array(D)).max()), float(I.max())

@@ -168,9 +168,11 @@ def quad3d_sagittal_plan(tmp_path_factory):
 
 def test_a_real_sagittal_plan_its_own_equations_hold_and_the_held_joints_are_reported(quad3d_sagittal_plan):
     m, traj = quad3d_sagittal_plan
-    res = held_torques(traj, m, "backward")
+    from planner.settings import PlanSettings
+
+    res = held_torques(traj, m, PlanSettings().integrator)
     mg = traj.mass * GRAVITY
-    assert res.max_in_plane_residual < 1e-5 * mg              # the plan's own (backward Euler) rows, ~0
+    assert res.max_in_plane_residual < 1e-5 * mg              # the plan's own rows at every stage, ~0
     assert held_torques(traj, m, "forward").max_in_plane_residual > 1e-2 * mg   # evaluated elsewhere: not
     assert set(res.names) == {"LF_hip_roll", "RF_hip_roll", "LH_hip_roll", "RH_hip_roll", "neck_yaw", "tail_joint"}
     peak = {j.name: j.peak_abs_torque for j in res.joints}

@@ -83,19 +83,22 @@ def test_residual_checker_catches_corruption(reach, runner):
     tr = reach.trajectory
     dyn = get_dynamics(runner, "sagittal")
     L = reach.report["scales"]["length"]
-    good = compute_residuals(tr, dyn, integrator="backward", mu=5.0, length=L)
+    integ = reach.report["settings"]["integrator"]
+    good = compute_residuals(tr, dyn, integrator=integ, mu=5.0, length=L)
     assert good.ok()
     q = tr.q.copy()
     q[10, 3] += 0.05
-    bad = compute_residuals(replace(tr, q=q), dyn, integrator="backward", mu=5.0, length=L)
+    bad = compute_residuals(replace(tr, q=q), dyn, integrator=integ, mu=5.0, length=L)
     assert not bad.ok()
     assert bad.max_integration_defect > 1e-3
     tau = tr.tau * 0.5
-    bad2 = compute_residuals(replace(tr, tau=tau), dyn, integrator="backward", mu=5.0, length=L)
-    assert bad2.max_dynamics_defect > 1e-3
+    bad2 = compute_residuals(replace(tr, tau=tau), dyn, integrator=integ, mu=5.0, length=L)
+    # a collocation's stage accelerations are solved from the dynamics, so wrong torques show as a step
+    # that does not reach the next node; an Euler step shows them in its dynamics rows
+    assert max(bad2.max_dynamics_defect, bad2.max_integration_defect) > 1e-3
     F = tr.contact_force.copy()
     F[:, :, 2] += 0.5 * tr.mass * 9.81
-    bad3 = compute_residuals(replace(tr, contact_force=F), dyn, integrator="backward", mu=5.0, length=L)
+    bad3 = compute_residuals(replace(tr, contact_force=F), dyn, integrator=integ, mu=5.0, length=L)
     assert bad3.max_complementarity > 1e-4
 
 
@@ -258,7 +261,8 @@ def test_energy_stage_lowers_effort_at_the_same_eps(runner, tmp_path):
     assert r.report["eps"] <= st["stage1_eps"] + 1e-8  # IPOPT relaxes bounds by 1e-8
 
 
-@pytest.mark.parametrize("integrator", ["forward", "midpoint", "trapezoidal"])
+@pytest.mark.parametrize("integrator", ["forward", "midpoint", "trapezoidal", "backward", "radau2", "gauss2",
+                                        "hermite_simpson"])
 def test_other_integrators_converge_and_check(runner, tmp_path, integrator):
     r = plan(runner, PlanSettings(nodes=20, distance=0.5, integrator=integrator), tmp_path, quiet=True)
     assert r.converged, r.status

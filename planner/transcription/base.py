@@ -56,6 +56,10 @@ class Transcription(ABC):
         With the stage dynamics they determine the extra variables from node k, the torque and force."""
         return ca.SX(0, 1)
 
+    def rate_rows(self, nq: int) -> np.ndarray:
+        """Which rows of [integration; internal] are in rates (m/s, rad/s) rather than positions."""
+        return np.zeros(nq, dtype=bool)
+
     def extra_guess(self, qk: np.ndarray, vk: np.ndarray, qk1: np.ndarray, vk1: np.ndarray, dt: float,
                     acc_scale: float) -> np.ndarray:
         """A seed for the extra variables from the two nodes (constant acceleration)."""

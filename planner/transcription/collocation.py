@@ -69,6 +69,10 @@ class Collocation(Transcription):
         dq = sum(float(self.bA[j]) * a[j] for j in range(self.s) if self.bA[j] != 0.0)
         return ca.vertcat(qk1 - qk - dt * vk - dt ** 2 * dq, vk1 - vk - dt * dv)
 
+    def rate_rows(self, nq: int) -> np.ndarray:
+        pair = np.r_[np.zeros(nq, dtype=bool), np.ones(nq, dtype=bool)]
+        return np.tile(pair, 1 + (len(self.interior) if self.lifted else 0))
+
     def internal(self, qk, vk, extra, dt, acc_scale):
         if not self.lifted or not self.interior:
             return ca.SX(0, 1)
