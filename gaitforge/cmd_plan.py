@@ -41,6 +41,9 @@ def register(sub) -> None:
                    "gauss2, hermite_simpson, midpoint, backward (Euler), trapezoidal, forward (the method's paper)")
     p.add_argument("--max-grf", type=float, metavar="BW",
                    help="peak normal force of any one contact, in body weights (default from the character, 3)")
+    p.add_argument("--effort-fraction", type=float, default=PlanSettings.effort_fraction, metavar="F",
+                   help="plan within this share of each joint's effort limit, leaving the rest to the "
+                        f"feedback law (default {PlanSettings.effort_fraction})")
     p.add_argument("--smooth", type=float, default=0.0, metavar="W",
                    help="penalise torque changes between steps with weight W (e.g. 0.1): less chatter, "
                         "lower cost of transport, about 1.3x solve time")
@@ -75,7 +78,8 @@ def settings_from_args(m, args) -> PlanSettings:
         height_band=args.height_band if args.height_band is not None else d.height_band,
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator,
-        max_grf=args.max_grf if args.max_grf is not None else d.max_grf, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
+        max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        effort_fraction=args.effort_fraction, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose).validate()
 
 
@@ -140,7 +144,26 @@ def run(args) -> int:
           f"cost of transport {rep['cost_of_transport']:.3f}")
     print("  residuals: " + ", ".join(f"{k} {v:.2e}{'' if rep['within_tolerance'].get(k, True) else ' (OVER)'}"
                                       for k, v in res.items()))
-    print(f"  wrote {out / 'trajectory.npz'} and {out / 'report.json'}")
+    acc = rep.get("step_accuracy", {}).get("joint_error_rad")
+    if acc:
+        print(f"  each step against continuous time: joint error median {acc['median']:.1e}, 90% {acc['p90']:.1e}, "
+              f"worst {acc['max']:.1e} rad ({'within' if rep['step_accuracy']['meets_target'] else 'OUTSIDE'} "
+              "the 1e-3 / 1e-2 rad target)")
+    loads = rep.get("loads")
+    if loads:
+        print(f"  loads: peak normal force {loads['peak_normal_bw']:.2f} body weights, peak loading rate "
+              f"{loads['peak_loading_rate_bw_per_s']:.0f} bw/s, all feet off the ground "
+              f"{100 * loads['airborne_fraction']:.0f}% of the time; duty factor "
+              + ", ".join(f"{n} {c['duty_factor']:.2f}" for n, c in loads["contacts"].items()))
+    held = rep.get("held_joints")
+    if held and held["joints"]:
+        worst = max(held["joints"].items(), key=lambda kv: kv[1]["peak_abs_torque_Nm"])
+        print(f"  held joints (out of the plane, full 3D inverse dynamics): largest {worst[0]} "
+              f"{worst[1]['peak_abs_torque_Nm']:.3g} N m"
+              + (f"; OVER the limit: {', '.join(held['over_limit'])}" if held["over_limit"] else ""))
+    fb = rep.get("feedback")
+    print(f"  wrote {out / 'trajectory.npz'}, {out / 'report.json'}"
+          + (f" and the feedback law {out / 'gains.npz'}" if fb else ""))
     if r.interrupted:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
               file=sys.stderr)

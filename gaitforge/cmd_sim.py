@@ -164,8 +164,9 @@ def format_verify(v, note: str = "") -> str:
     lines.append("checks:")
     width = max(10, *(len(c.name) for c in v.checks))
     for c in v.checks:
-        lines.append(f"  {'PASS' if c.ok else 'FAIL'} {c.name:<{width}} {c.detail}")
-    unperturbed_ok = all(c.ok for c in v.checks if not c.name.startswith("perturb:"))
+        mark = ("PASS" if c.ok else "FAIL") if c.gate else ("info" if c.ok else "INFO")
+        lines.append(f"  {mark} {c.name:<{width}} {c.detail}")
+    unperturbed_ok = all(c.ok for c in v.checks if c.gate and not c.name.startswith("perturb:"))
     lines.append(f"verified ({v.control})" if v.verifies else f"NOT verified ({v.control}): failed "
                  + ", ".join(v.failed)
                  + ("; passes unperturbed" if unperturbed_ok else

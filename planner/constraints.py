@@ -86,14 +86,19 @@ def clearance_rows(x: IntervalSymbols) -> list[Row]:
 
 def contact_rows(x: IntervalSymbols) -> list[Row]:
     """Contacts above the ground at node k+1 and at every interior stage; a contact carries normal force
-    only when it touches the ground at node k+1: z F_z <= eps (relaxed complementarity)."""
+    only when it touches the ground at node k+1: z F_z <= eps (relaxed complementarity), and with
+    ``stage_contact`` at every interior stage too, so a step's force acts only while its contact is on
+    the ground throughout (as in physics: no force while a foot is still falling onto the ground)."""
     if not x.fn.shape[0]:
         return []
     z = x.dyn.contact_pos(x.qk1)[2, :].T
     rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * x.fn - x.eps, -np.inf, 0.0)]
     for st in x.stages():
         if 0.0 < st.c < 1.0:
-            rows.append(("height", x.dyn.contact_pos(st.q)[2, :].T, 0.0, np.inf))
+            zs = x.dyn.contact_pos(st.q)[2, :].T
+            rows.append(("height", zs, 0.0, np.inf))
+            if x.settings.stage_contact:
+                rows.append(("complementarity", zs * x.fn - x.eps, -np.inf, 0.0))
     return rows
 
 

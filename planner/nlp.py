@@ -367,7 +367,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
 
 def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_init: np.ndarray):
     """(lower, upper) per variable: joint position and rate limits, the base's height band and pitch
-    range, torque within its limit, normal force up to ``max_grf`` body weights, the step-scale band,
+    range, torque within ``effort_fraction`` of its limit, normal force up to ``max_grf`` body weights, the step-scale band,
     and the task's fixed ends."""
     lay = dyn.layout
     N = s.nodes
@@ -397,7 +397,7 @@ def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_in
             lb["qd"][:, iq[n]] = np.maximum(lb["qd"][:, iq[n]], -VEL_CAP)
             ub["qd"][:, iq[n]] = np.minimum(ub["qd"][:, iq[n]], VEL_CAP)
     cap = s.max_grf if s.max_grf is not None else FN_CAP
-    lb["u"][:], ub["u"][:] = -1.0, 1.0
+    lb["u"][:], ub["u"][:] = -s.effort_fraction, s.effort_fraction
     lb["fn"][:], ub["fn"][:] = 0.0, cap
     lb["beta"][:], ub["beta"][:] = 0.0, cap * s.mu
     lb["gamma"][:], ub["gamma"][:] = 0.0, VEL_CAP

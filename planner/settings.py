@@ -35,6 +35,9 @@ class PlanSettings:
     integrator: str = "radau3"             # a name of planner.transcription.TRANSCRIPTIONS
     coarse_integrator: str | None = "backward"   # the coarse stage's transcription (None: as the fine one)
     max_grf: float | None = 3.0            # body weights: peak normal force of any one contact (None: 20)
+    stage_contact: bool = False            # collocation: complementarity at interior stages as well
+    effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
+                                           # feedback law's (and a 10% weaker motor's) headroom
     energy_stage: bool = False
     coarse_factor: int = 3                 # solve N/coarse_factor nodes first; 1 = no coarse stage
     coarse_tol: float = 1e-4               # IPOPT tol of the coarse stage (it only seeds the fine one)
@@ -69,6 +72,8 @@ class PlanSettings:
         for name in ("integrator", "coarse_integrator"):
             if getattr(self, name) is not None and getattr(self, name) not in TRANSCRIPTIONS:
                 bad(name, "must be one of " + ", ".join(TRANSCRIPTIONS))
+        if not (math.isfinite(self.effort_fraction) and 0 < self.effort_fraction <= 1):
+            bad("effort_fraction", "must be in (0, 1]")
         if self.max_grf is not None and not (math.isfinite(self.max_grf) and self.max_grf > 0):
             bad("max_grf", "must be a positive number of body weights")
         if not (isinstance(self.nodes, int) and 4 <= self.nodes <= 5000):

@@ -592,9 +592,10 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
 class Check:
     """One pass/fail line of a verification."""
 
-    name: str          # "residuals" | "distance" | "fall"
+    name: str          # "residuals" | "steps" | "distance" | "fall" | "local" | "perturb:NAME"
     ok: bool
     detail: str
+    gate: bool = True  # False: reported, but the verdict does not depend on it (a diagnostic)
 
 
 @dataclass(frozen=True, eq=False)
@@ -624,6 +625,7 @@ class VerifyReport:
     local: LocalReport
     perturbed: tuple[PerturbedReplay, ...]
     checks: tuple[Check, ...]
+    steps: object = None               # sim_playback.step_check's StepAccuracy: each step in MuJoCo's dynamics
 
     @property
     def replay(self) -> ReplayReport:
@@ -640,7 +642,7 @@ class VerifyReport:
 
     @property
     def verifies(self) -> bool:
-        return all(c.ok for c in self.checks)
+        return all(c.ok for c in self.checks if c.gate)
 
     @property
     def locally_consistent(self) -> bool:
@@ -649,12 +651,13 @@ class VerifyReport:
 
     @property
     def failed(self) -> tuple[str, ...]:
-        return tuple(c.name for c in self.checks if not c.ok)
+        return tuple(c.name for c in self.checks if not c.ok and c.gate)
 
     def to_dict(self) -> dict:
         """Plain, strict-JSON data (non-finite floats as strings 'nan', 'inf', like report.json)."""
         d = {"verifies": self.verifies, "failed": list(self.failed), "control": self.control,
-             "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in self.checks],
+             "checks": [{"name": c.name, "ok": c.ok, "gate": c.gate, "detail": c.detail} for c in self.checks],
+             "step_accuracy": self.steps.summary() if self.steps is not None else None,
              "residuals": self.residuals, "residuals_within_tolerance": self.residuals_within,
              "locally_consistent": self.locally_consistent, "replay": self.replay.summary()}
         d |= {f"replay_{c.replace('-', '_')}": r.summary() for c, r in self.replays.items()}
@@ -719,18 +722,25 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     perturbed = tuple(PerturbedReplay(p, replay(traj, morph, replace(s, perturbation=p), length=L, gains=gains))
                       for p in chosen)
     bad = [k for k, ok in within.items() if not ok]
+    from sim_playback.step_check import step_check
+
+    steps = step_check(traj, morph, length=L)
     checks = [
         Check("residuals", not bad, "all within tolerance" if not bad else
               "out of tolerance: " + ", ".join(f"{k} = {res.to_dict()[k]:.3g}" for k in bad)),
+        Check("steps", steps.meets_target,
+              f"each step integrated in MuJoCo's dynamics under its held torque and force: joint error "
+              f"median {steps.median:.1e}, 90% {steps.p90:.1e}, worst {steps.worst:.1e} rad (needs median <= 1e-3, "
+              "90% <= 1e-2)"),
         Check("distance", main.reaches, f"{control} replay covered {main.distance:.3f} m of "
               f"{main.planned_distance:.3f} m ({100 * main.distance_ratio:.1f}%, needs "
               f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
-        Check("local", loc.ok, _local_detail(loc)),
+        Check("local", loc.ok, _local_detail(loc), gate=False),
     ] + [p.check for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
-                        local=loc, perturbed=perturbed, checks=tuple(checks))
+                        local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
 
 
 def _local_detail(loc: LocalReport) -> str:
