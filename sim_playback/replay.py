@@ -605,12 +605,26 @@ class PerturbedReplay:
     perturbation: Perturbation
     replay: ReplayReport
 
-    @property
-    def check(self) -> Check:
+    def allowance(self, mass: float) -> float:
+        """m the replay may run beyond 110% of the plan: a push's momentum carried, unopposed, from the
+        push's end to the plan's (a push is about not falling, not about being undone)."""
+        p, r = self.perturbation, self.replay
+        if not p.push_bw:
+            return 0.0
+        T = float(r.t[-1]) if len(r.t) else 0.0
+        _, end = p.push_window(T)
+        return float(np.linalg.norm(r.push_impulse)) / mass * max(0.0, T - end)
+
+    def check_for(self, mass: float) -> Check:
         r, p = self.replay, self.perturbation
         fall = "no fall" if not r.fell else f"fell at t = {r.fell_at:.3f} s: {r.fell_reason}"
-        return Check(f"perturb:{p.name}", r.verifies, f"{p.describe()}: covered {r.distance:.3f} m of "
-                     f"{r.planned_distance:.3f} m ({100 * r.distance_ratio:.1f}%), {fall}")
+        extra = self.allowance(mass)
+        hi = VERIFY_DISTANCE_OVERSHOOT * abs(r.planned_distance) + extra
+        lo = VERIFY_DISTANCE_FRACTION * abs(r.planned_distance)
+        ok = (not r.fell) and (lo <= abs(r.distance) <= hi if abs(r.planned_distance) > 1e-9 else r.reaches)
+        band = f", needs {lo:.3f}-{hi:.3f} m" + (" (the push's momentum may carry it further)" if extra else "")
+        return Check(f"perturb:{p.name}", ok, f"{p.describe()}: covered {r.distance:.3f} m of "
+                     f"{r.planned_distance:.3f} m ({100 * r.distance_ratio:.1f}%{band}), {fall}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -663,9 +677,11 @@ class VerifyReport:
         d |= {f"replay_{c.replace('-', '_')}": r.summary() for c, r in self.replays.items()}
         d["replay_local"] = self.local.summary()
         d["perturbed"] = bool(self.perturbed)
+        by_name = {c.name: c for c in self.checks}
         d["perturbations"] = [{"name": p.perturbation.name, "description": p.perturbation.describe(),
-                               "ok": p.check.ok, "detail": p.check.detail, "replay": p.replay.summary()}
-                              for p in self.perturbed]
+                               "ok": by_name[f"perturb:{p.perturbation.name}"].ok,
+                               "detail": by_name[f"perturb:{p.perturbation.name}"].detail,
+                               "replay": p.replay.summary()} for p in self.perturbed]
         return _strict(d)
 
 
@@ -738,7 +754,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),
-    ] + [p.check for p in perturbed]
+    ] + [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
                         local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
 

@@ -162,8 +162,10 @@ def test_verify_fails_when_torques_are_scaled_to_30_percent(weak_dir, tmp_path, 
     # the replay itself fails (not only the residuals, which a 30% torque plan also breaks)
     assert "distance" in v["failed"] and "residuals" in v["failed"]
     assert v["replay_pd"]["distance_ratio"] < 0.9
-    # short replays from the plan's own states catch the wrong torques too
-    assert "local" in v["failed"] and not v["locally_consistent"]
+    # short replays from the plan's own states catch the wrong torques too (a diagnostic line)
+    assert not v["locally_consistent"]
+    assert [c for c in v["checks"] if c["name"] == "local"][0] == {**[c for c in v["checks"] if c["name"] == "local"][0],
+                                                                   "ok": False, "gate": False}
 
 
 @pytest.mark.mujoco

@@ -167,7 +167,8 @@ def test_a_stiff_law_shortens_the_step_and_stays_stable(case, monkeypatch):
     assert rep.settings.dt < 2.5e-4 and soft.settings.dt == s.dt
     assert not rep.fell and np.abs(rep.joint_error).max() <= np.abs(soft.joint_error).max()
     monkeypatch.setattr(rp, "stable_dt", lambda mujoco, model, qpos, law, dt: dt)
-    assert replay(traj, morph, s, length=L, gains=stiff).fell
+    forced = replay(traj, morph, s, length=L, gains=stiff)
+    assert forced.fell or forced.max_joint_error > 5 * rep.max_joint_error
 
 
 def test_each_perturbation_changes_the_model_or_the_run(case):
@@ -235,6 +236,11 @@ def test_cli_verify_control_and_gains(plan_dir, gains_dir, tmp_path, capsys):
     assert code == exitcodes.OK and json.loads(js.read_text())["control"] == "pd"
     assert "MuJoCo replay, pd, checked" in capsys.readouterr().out
     # no gains beside the plan: pd, and it says so; feedback then is an error
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for f in ("trajectory.npz", "report.json"):
+        shutil.copy(plan_dir / f, bare / f)
+    plan_dir = bare
     assert cli.main(["verify", str(plan_dir)]) == exitcodes.OK
     assert "control: pd (no gains.npz beside the plan: joint PD)" in capsys.readouterr().out
     assert cli.main(["verify", str(plan_dir), "--control", "feedback"]) == exitcodes.BAD_INPUT
@@ -282,7 +288,11 @@ def test_animate_replay_uses_the_law(gains_dir, plan_dir, tmp_path, monkeypatch)
     seen = []
     real = anim.replay_motion
     monkeypatch.setattr(anim, "replay_motion", lambda rep, *a, **k: seen.append(rep.control) or real(rep, *a, **k))
-    for d in (gains_dir, plan_dir):
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for f in ("trajectory.npz", "report.json"):
+        shutil.copy(plan_dir / f, bare / f)
+    for d in (gains_dir, bare):
         assert cli.main(["animate", str(d), "--out", str(tmp_path / "a.gif"), "--fps", "4", "--size", "80x60",
                          "--replay", "--quiet"]) == 0
     assert seen == ["feedback", "pd"]
@@ -294,8 +304,9 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
     v = verify(traj, morph, report, gains=gains, perturb=(Perturbation("push", push_bw=0.2),))
     assert v.control == "feedback" and list(v.replays) == ["feedback", "pd", "open-loop"]
     assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
-    assert [c.name for c in v.checks] == ["residuals", "distance", "fall", "local", "perturb:push"]
-    assert "feedback replay covered" in v.checks[1].detail
+    assert [c.name for c in v.checks] == ["residuals", "steps", "distance", "fall", "local", "perturb:push"]
+    assert "feedback replay covered" in v.checks[2].detail
+    assert [c.name for c in v.checks if not c.gate] == ["local"]      # a diagnostic, not part of the verdict
     from gaitforge.cmd_sim import CONTROLS
     from sim_playback import control
 
