@@ -3,7 +3,6 @@ PY      ?= python3
 VENV    := .venv
 BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
-YOURDFPY := yourdfpy==0.0.60
 
 .PHONY: demo test bench clean venv
 
@@ -12,8 +11,7 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml Makefile
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	# yourdfpy without its trimesh[easy] extras (see pyproject.toml): what it imports comes from our deps
-	$(BIN)/pip install -q --no-deps $(YOURDFPY)
+	# only what pyproject.toml declares: the package and its extras
 	$(BIN)/pip install -q -e '.[dev,sim,video,bench]'
 	touch $(STAMP)
 

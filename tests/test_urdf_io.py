@@ -258,16 +258,17 @@ def test_continuous_joint_ignores_lower_upper(tmp_path):
     assert (j.lower, j.upper, j.effort, j.velocity) == (-math.inf, math.inf, 3.0, 2.0)
 
 
-def test_visuals_and_meshes_are_never_loaded(tmp_path, monkeypatch):
-    import trimesh
+def test_visuals_and_meshes_are_never_loaded(tmp_path):
+    # meshes named by package:// and by missing paths: never opened, and no mesh library is imported
+    import subprocess
+    import sys
 
-    def boom(*a, **k):  # pragma: no cover - the test fails if this runs
-        raise AssertionError("a mesh was loaded")
-
-    monkeypatch.setattr(trimesh, "load", boom)
-    monkeypatch.setattr(trimesh, "load_mesh", boom)
-    m = load_character(DATA / "quad3d.toml")
-    assert m.n_joints == 14
+    code = ("import sys; from urdf_io import load_character; m = load_character(sys.argv[1]); "
+            "assert m.n_joints == 14; bad = {'trimesh', 'yourdfpy'} & set(sys.modules); assert not bad, bad")
+    r = subprocess.run([sys.executable, "-c", code, str(DATA / "quad3d.toml")], capture_output=True, text=True,
+                       cwd=Path(__file__).resolve().parents[1])
+    assert r.returncode == 0, r.stderr
+    assert "package://" in (DATA / "quad3d.urdf").read_text()
 
 
 # --- knee/elbow defaults and character-file overrides -------------------------------------------

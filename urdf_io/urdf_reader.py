@@ -1,16 +1,16 @@
-"""URDF text -> validated tree (yourdfpy for the parse, our checks for the errors users read).
+"""URDF text -> checked tree (RawRobot), read with lxml alone.
 
 XML is parsed by lxml with entity resolution, DTD loading and network access all off; a document
 that declares or uses entities is refused (looked for in every encoding before parsing, and again in
-the parsed tree), so no file or URL named in it is ever read. yourdfpy's own loader would fall back to
-a "recover" parse on malformed XML and crash with tracebacks on missing elements, so every structural
-check is done here first, naming the element; yourdfpy's ``_parse_robot`` then gets a pruned copy
-(links' inertials, joints' kinematics and limits) in which a visual or an extension cannot fail.
+the parsed tree), so no file or URL named in it is ever read. Every element we use is checked here,
+naming it, before its numbers are read: links' inertials, joints' type, parent, child, origin, axis,
+limits and damping. Visuals, collisions, meshes, <transmission>, <gazebo> and unknown tags are never
+read, so a capsule geometry or a typo in a visual cannot stop a robot from loading. Whether an
+inertia is physical is judged later, on the body that fixed joints merge it into (urdf_io.inertia).
 """
 from __future__ import annotations
 
 import math
-from copy import deepcopy
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -56,6 +56,7 @@ class RawRobot:
     joints: tuple[RawJoint, ...]
     root: str
     notes: tuple[str, ...] = ()  # things the reader tolerated, for Morphology.warnings
+    zero_mass: tuple[str, ...] = ()  # links whose <mass> was 0 with a non-zero inertia (taken as massless)
 
 
 _ENCODINGS = ("utf-8", "utf-16-le", "utf-16-be", "utf-32-le", "utf-32-be")
@@ -107,18 +108,15 @@ def read_robot(path: str | Path | None = None, text: str | bytes | None = None) 
     if tag != "robot":
         raise E.URDFStructureError(file, f"<{tag}>", "the root element must be <robot>")
     _strip_namespaced(root)
-    zero_mass = _precheck(root, file)
-    from yourdfpy import URDF  # imported late: it pulls trimesh
-
-    try:
-        robot = URDF._parse_robot(xml_element=_pruned(root, file, set(zero_mass)))
-    except Exception as e:  # pragma: no cover - _precheck should leave nothing for this
-        raise E.URDFStructureError(file, "robot", f"yourdfpy could not parse it: {e}") from None
-    raw = _to_raw(robot, root, file)
+    zero_mass, zero_mass_inertia = _precheck(root, file)
+    raw = _to_raw(root, file, set(zero_mass) | set(zero_mass_inertia))
+    notes = []
     if zero_mass:
-        raw = replace(raw, notes=(f"<inertial> with zero mass and zero inertia taken as massless: "
-                                  f"{', '.join(zero_mass)}",))
-    return raw
+        notes.append(f"<inertial> with zero mass and zero inertia taken as massless: {', '.join(zero_mass)}")
+    if zero_mass_inertia:
+        notes.append(f"<inertial> with zero mass but a non-zero inertia taken as massless (inertia dropped): "
+                     f"{', '.join(zero_mass_inertia)}")
+    return replace(raw, notes=tuple(notes), zero_mass=tuple(zero_mass_inertia))
 
 
 def _strip_namespaced(root) -> None:
@@ -140,30 +138,27 @@ def _strip_namespaced(root) -> None:
         etree.cleanup_namespaces(root)
 
 
-# What yourdfpy is given: links with their inertial, joints with what we model. Visuals, collisions,
-# materials, mimic, calibration, safety controllers, <transmission>, <gazebo>, ... never reach it, so
-# that a capsule geometry or a typo in a visual cannot stop a robot from loading.
-_KEEP_LINK = ("inertial",)
-_KEEP_JOINT = ("parent", "child", "origin", "axis", "limit", "dynamics")
+def rpy_matrix(rpy) -> np.ndarray:
+    """URDF roll-pitch-yaw (fixed axes x, y, z; R = Rz(yaw) Ry(pitch) Rx(roll)) as a rotation matrix."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
 
 
-def _pruned(root, file: str, massless: set[str] = frozenset()):
-    copy = etree.Element("robot", name=root.get("name") or Path(file).stem)
-    for link in root.findall("link"):
-        el = etree.SubElement(copy, "link", name=link.get("name"))
-        for sub in link:
-            if sub.tag in _KEEP_LINK and link.get("name") not in massless:
-                el.append(deepcopy(sub))
-        ine = el.find("inertial/inertia")
-        if ine is not None:
-            for a in ("ixy", "ixz", "iyz"):
-                ine.set(a, ine.get(a, "0"))
-    for joint in root.findall("joint"):
-        el = etree.SubElement(copy, "joint", name=joint.get("name"), type=joint.get("type"))
-        for sub in joint:
-            if sub.tag in _KEEP_JOINT:
-                el.append(deepcopy(sub))
-    return copy
+def _origin(el) -> np.ndarray:
+    """4x4 pose of an (already checked) ``<origin xyz rpy>``; identity where absent."""
+    T = np.eye(4)
+    if el is not None:
+        T[:3, :3] = rpy_matrix(float(v) for v in el.get("rpy", "0 0 0").split())
+        T[:3, 3] = [float(v) for v in el.get("xyz", "0 0 0").split()]
+    return T
+
+
+def _attr(el, name: str) -> float | None:
+    v = el.get(name) if el is not None else None
+    return None if v is None else float(v)
 
 
 def _floats(el, attr: str, n: int, default: str | None, file: str, where: str,
@@ -195,11 +190,13 @@ def _all_zero(ine, file: str, where: str) -> bool:
     return all(v == 0 for v in vals)
 
 
-def _precheck(root, file: str) -> list[str]:
+def _precheck(root, file: str) -> tuple[list[str], list[str]]:
     """Every check that needs the XML itself, so that messages can name the element. Returns the links
-    whose <inertial> has zero mass and zero inertia (taken as massless)."""
+    whose <inertial> has zero mass and zero inertia, and those with zero mass but some inertia (both
+    taken as massless)."""
     links, joints = set(), set()
     zero: list[str] = []
+    zero_inertia: list[str] = []
     for i, link in enumerate(root.findall("link")):
         name = link.get("name")
         if not name:
@@ -221,9 +218,12 @@ def _precheck(root, file: str) -> list[str]:
             if mass == 0 and _all_zero(ine, file, where + " <inertia>"):
                 zero.append(name)  # the exporters' idiom for a massless (collision-only, frame) link
                 continue
+            if mass == 0:  # a foot frame with a token inertia (ODRI Bolt): no mass, so nothing to rotate
+                zero_inertia.append(name)
+                continue
             if not math.isfinite(mass) or mass <= 0:
                 raise E.MassError(file, where + " <mass>", f"value={m.get('value')} must be positive and finite "
-                                  "(omit <inertial>, or give zero mass and zero inertia, for a massless link)")
+                                  "(omit <inertial>, or give zero mass, for a massless link)")
             if ine is None:
                 raise E.MissingAttributeError(file, where, "has no <inertia>")
             for a in ("ixx", "iyy", "izz"):
@@ -278,59 +278,39 @@ def _precheck(root, file: str) -> list[str]:
                 v = _floats(dyn, a, 1, None, file, where + " <dynamics>")
                 if v is not None and v[0] < 0:
                     raise E.LimitError(file, where + " <dynamics>", f"{a}={v[0]} is negative")
-    return zero
+    return zero, zero_inertia
 
 
-def _to_raw(robot, root, file: str) -> RawRobot:
+def _to_raw(root, file: str, massless: set[str]) -> RawRobot:
+    """The checked XML tree -> RawRobot (links' inertials, joints' kinematics, limits, damping)."""
     links: dict[str, RawInertial | None] = {}
     order = []
-    for link in robot.links:
-        order.append(link.name)
-        ine = link.inertial
-        if ine is None:
-            links[link.name] = None
+    for link in root.findall("link"):
+        name = link.get("name")
+        order.append(name)
+        ine = link.find("inertial")
+        if ine is None or name in massless:
+            links[name] = None
             continue
-        where = f"link '{link.name}' <inertial>"
-        m = float(ine.mass)
-        if not math.isfinite(m) or m <= 0:
-            raise E.MassError(file, where + " <mass>", f"value={ine.mass} must be positive and finite "
-                              "(omit <inertial> for a massless link)")
-        inertia = np.asarray(ine.inertia if ine.inertia is not None else np.zeros((3, 3)), dtype=float)
-        _check_inertia(inertia, file, where + " <inertia>")
-        origin = np.asarray(ine.origin if ine.origin is not None else np.eye(4), dtype=float)
-        links[link.name] = RawInertial(m, origin, inertia)
+        el = ine.find("inertia")
+        v = {a: float(el.get(a, "0")) for a in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        inertia = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                            [v["ixz"], v["iyz"], v["izz"]]])
+        links[name] = RawInertial(float(ine.find("mass").get("value")), _origin(ine.find("origin")), inertia)
     joints = []
-    mimic_xml = {j.get("name"): j.find("mimic") is not None for j in root.findall("joint")}
-    for j in robot.joints:
-        lim = j.limit
-        damping = 0.0
-        if j.dynamics is not None and j.dynamics.damping is not None:
-            damping = float(j.dynamics.damping)
-        axis = np.asarray(j.axis if j.axis is not None else [1.0, 0, 0], dtype=float)
+    for j in root.findall("joint"):
+        lim, dyn, ax = j.find("limit"), j.find("dynamics"), j.find("axis")
+        axis = np.array([float(x) for x in (ax.get("xyz", "1 0 0") if ax is not None else "1 0 0").split()])
         joints.append(RawJoint(
-            name=j.name, type=j.type, parent=j.parent, child=j.child,
-            origin=np.asarray(j.origin if j.origin is not None else np.eye(4), dtype=float),
+            name=j.get("name"), type=j.get("type"), parent=j.find("parent").get("link"),
+            child=j.find("child").get("link"), origin=_origin(j.find("origin")),
             axis=axis / max(np.linalg.norm(axis), 1e-300),
-            lower=None if lim is None or lim.lower is None else float(lim.lower),
-            upper=None if lim is None or lim.upper is None else float(lim.upper),
-            velocity=None if lim is None or lim.velocity is None else float(lim.velocity),
-            effort=None if lim is None or lim.effort is None else float(lim.effort),
-            damping=damping, mimic=mimic_xml.get(j.name, False)))
+            lower=_attr(lim, "lower"), upper=_attr(lim, "upper"),
+            velocity=_attr(lim, "velocity"), effort=_attr(lim, "effort"),
+            damping=_attr(dyn, "damping") or 0.0, mimic=j.find("mimic") is not None))
     root_name = _find_root(order, joints, file)
-    return RawRobot(name=robot.name or Path(file).stem, file=file, links=links, link_order=tuple(order),
+    return RawRobot(name=root.get("name") or Path(file).stem, file=file, links=links, link_order=tuple(order),
                     joints=tuple(joints), root=root_name)
-
-
-def _check_inertia(I: np.ndarray, file: str, where: str) -> None:
-    if not np.all(np.isfinite(I)):
-        raise E.InertiaError(file, where, "holds a non-finite value")
-    ev = np.linalg.eigvalsh(0.5 * (I + I.T))
-    scale = max(float(np.max(np.abs(ev))), 1e-300)
-    if ev[0] <= 1e-12 * scale or ev[-1] <= 0:
-        raise E.InertiaError(file, where, f"is not positive definite (principal moments {ev.tolist()})")
-    a, b, c = ev
-    if a + b < c * (1 - 1e-6):  # beyond the rounding of 6-7 significant digits
-        raise E.InertiaError(file, where, f"breaks the triangle inequality: {a:.6g} + {b:.6g} < {c:.6g}")
 
 
 def _find_root(order, joints, file: str) -> str:

@@ -1,4 +1,4 @@
-"""Morphology -> URDF (through yourdfpy's writer) and character .toml.
+"""Morphology -> URDF (written with lxml) and character .toml.
 
 The URDF written has one link per body (fixed joints already merged), one joint per moving joint,
 inertials at each body's COM, and a capsule-like cylinder visual from each joint to its children so
@@ -40,21 +40,42 @@ def _T(pos, rot) -> np.ndarray:
     return T
 
 
-def urdf_string(m: Morphology) -> str:
-    from yourdfpy import URDF, Robot, Link, Joint, Inertial, Limit, Dynamics, Visual, Geometry, Cylinder
+def _num(v) -> str:
+    return repr(float(v))
 
-    robot = Robot(name=m.name)
+
+def _nums(vs) -> str:
+    return " ".join(repr(float(v)) for v in vs)
+
+
+def _origin(parent, pos, rot) -> None:
+    from lxml import etree
+
+    etree.SubElement(parent, "origin", xyz=_nums(pos), rpy=_nums(_rpy(np.asarray(rot, dtype=float))))
+
+
+def urdf_string(m: Morphology) -> str:
+    """The morphology as URDF text: one link per body, one joint per moving joint."""
+    from lxml import etree
+
+    root = etree.Element("robot", name=m.name)
+    mj = etree.SubElement(root, "mujoco")
+    etree.SubElement(mj, "compiler", fusestatic="false", discardvisual="false", boundmass=repr(MJ_BOUND_MASS),
+                     boundinertia=repr(MJ_BOUND_INERTIA))
     child_offsets: dict[str, list[np.ndarray]] = {}
     for j in m.joints:
         child_offsets.setdefault(j.parent, []).append(np.asarray(j.origin_pos))
     for c in m.contacts:
         child_offsets.setdefault(c.body, []).append(np.asarray(c.point))
     for b in m.bodies:
-        link = Link(name=b.name)
+        link = etree.SubElement(root, "link", name=b.name)
         if b.mass > 0:
-            T = np.eye(4)
-            T[:3, 3] = b.com
-            link.inertial = Inertial(mass=b.mass, inertia=np.asarray(b.inertia), origin=T)
+            ine = etree.SubElement(link, "inertial")
+            _origin(ine, b.com, np.eye(3))
+            etree.SubElement(ine, "mass", value=_num(b.mass))
+            I = np.asarray(b.inertia)
+            etree.SubElement(ine, "inertia", ixx=_num(I[0, 0]), ixy=_num(I[0, 1]), ixz=_num(I[0, 2]),
+                             iyy=_num(I[1, 1]), iyz=_num(I[1, 2]), izz=_num(I[2, 2]))
         for off in child_offsets.get(b.name, []):
             L = float(np.linalg.norm(off))
             if L < 1e-9:
@@ -63,32 +84,24 @@ def urdf_string(m: Morphology) -> str:
             x = np.cross([0.0, 1.0, 0.0], z) if abs(z[1]) < 0.9 else np.cross([1.0, 0.0, 0.0], z)
             x /= np.linalg.norm(x)
             R = np.column_stack([x, np.cross(z, x), z])
-            link.visuals.append(Visual(name=None, origin=_T(off / 2, R),
-                                       geometry=Geometry(cylinder=Cylinder(radius=0.01 + 0.05 * L * 0.2, length=L))))
-        robot.links.append(link)
+            vis = etree.SubElement(link, "visual")
+            geo = etree.SubElement(vis, "geometry")
+            etree.SubElement(geo, "cylinder", radius=_num(0.01 + 0.05 * L * 0.2), length=_num(L))
+            _origin(vis, off / 2, R)
     for j in m.joints:
-        T = _T(j.origin_pos, j.origin_rot)
-        lim = Limit(effort=j.effort, velocity=0.0 if math.isinf(j.velocity) else j.velocity,
-                    lower=None if math.isinf(j.lower) else j.lower,
-                    upper=None if math.isinf(j.upper) else j.upper)
-        robot.joints.append(Joint(name=j.name, type=j.type, parent=j.parent, child=j.child, origin=T,
-                                  axis=np.asarray(j.axis), limit=lim,
-                                  dynamics=Dynamics(damping=j.damping) if j.damping else None))
-    # yourdfpy writes rpy from the 4x4 with its own convention; write origins ourselves for exactness
-    u = URDF(robot=robot, build_scene_graph=False, load_meshes=False)
-    xml = u.write_xml()
-    root = xml.getroot() if hasattr(xml, "getroot") else xml
-    by_name = {j.name: j for j in m.joints}
-    for el in root.findall("joint"):
-        j = by_name[el.get("name")]
-        o = el.find("origin")
-        o.set("xyz", " ".join(repr(float(v)) for v in j.origin_pos))
-        o.set("rpy", " ".join(repr(float(v)) for v in _rpy(np.asarray(j.origin_rot))))
-    from lxml import etree
-    mj = etree.Element("mujoco")
-    etree.SubElement(mj, "compiler", fusestatic="false", discardvisual="false", boundmass=repr(MJ_BOUND_MASS),
-                     boundinertia=repr(MJ_BOUND_INERTIA))
-    root.insert(0, mj)
+        el = etree.SubElement(root, "joint", name=j.name, type=j.type)
+        etree.SubElement(el, "parent", link=j.parent)
+        etree.SubElement(el, "child", link=j.child)
+        _origin(el, j.origin_pos, j.origin_rot)
+        etree.SubElement(el, "axis", xyz=_nums(j.axis))
+        lim = {"effort": _num(j.effort), "velocity": _num(0.0 if math.isinf(j.velocity) else j.velocity)}
+        if not math.isinf(j.lower):
+            lim["lower"] = _num(j.lower)
+        if not math.isinf(j.upper):
+            lim["upper"] = _num(j.upper)
+        etree.SubElement(el, "limit", **lim)
+        if j.damping:
+            etree.SubElement(el, "dynamics", damping=_num(j.damping))
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="utf-8").decode()
 
 
