@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from urdf_io import errors as E
+from urdf_io.inertia import judge, null_motion, tidy
 from urdf_io.morphology import (Body, Contact, Joint, Morphology, PlanningDefaults, as_mat3, as_vec3)
 from urdf_io.urdf_reader import RawInertial, RawJoint, RawRobot
 
@@ -134,6 +135,8 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
     bodies = []
     for b in order:
         m, c, I = combine_inertia(body_parts.get(b, []))
+        if m > 0:
+            I = _judged(raw, b, body_links[b], I, warnings)
         bodies.append(Body(name=b, mass=float(m), com=as_vec3(c), inertia=as_mat3(I), links=tuple(body_links[b])))
     mass_of = {b.name: b.mass for b in bodies}
     if sum(mass_of.values()) <= 0:
@@ -198,6 +201,10 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
         below = subtree(j.child)
         if sum(mass_of[b] for b in below) <= 0:
             moved = [l for b in below for l in body_links[b]]
+            zero = [l for l in moved if l in raw.zero_mass]
+            if zero:
+                raise E.MassError(file, f"link '{zero[0]}' <inertial> <mass>", f"value=0: joint '{j.name}' "
+                                  f"moves only massless links ({', '.join(moved)}); give one of them a mass")
             raise E.MassError(file, f"joint '{j.name}'", f"moves only massless links ({', '.join(moved)}): "
                               "give one of them an <inertial> or make the joint fixed")
         if j.mimic:
@@ -253,7 +260,60 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
         if jt.name in init and not (jt.lower - 1e-12 <= init[jt.name] <= jt.upper + 1e-12):
             raise E.LimitError(cfile, f"[initial] joints.{jt.name}",
                                f"{init[jt.name]} is outside the joint range [{jt.lower}, {jt.upper}]")
+    _check_regular(raw, bodies, joints, world, body_links)
     return Morphology(name=name or raw.name, bodies=tuple(bodies), joints=tuple(joints),
                       contacts=tuple(contact_objs), initial_joints=tuple(sorted(init.items())),
                       initial_base_height=initial_base_height, initial_base_pitch=float(initial_base_pitch),
                       planning=planning, source=source, warnings=tuple(warnings))
+
+
+def _inertia_element(raw: RawRobot, body: str, links: list[str]) -> str:
+    massive = [l for l in links if raw.links.get(l) is not None]
+    if len(massive) == 1:
+        return f"link '{massive[0]}' <inertial> <inertia>"
+    return f"link '{body}' <inertial> <inertia> (merged with {', '.join(l for l in massive if l != body)})"
+
+
+def _judged(raw: RawRobot, body: str, links: list[str], inertia: np.ndarray, warnings: list[str]) -> np.ndarray:
+    """Judge the merged body's inertia (refuse the unphysical), note untidy links merged into a
+    physical body, and return the tensor tidied of round-off."""
+    v = judge(inertia)
+    if v.kind == "unphysical":
+        raise E.InertiaError(raw.file, _inertia_element(raw, body, links), v.why)
+    massive = [l for l in links if raw.links.get(l) is not None]
+    if len(massive) > 1:
+        for link in massive:
+            lv = judge(raw.links[link].inertia)
+            if lv.kind == "unphysical":
+                warnings.append(f"link '{link}' <inertia> {lv.why}; accepted: fixed joints merge it into body "
+                                f"'{body}', whose inertia is physical")
+            elif lv.kind == "point" and link != body:
+                warnings.append(f"link '{link}' is a point mass ({raw.links[link].mass:.3g} kg, zero inertia), "
+                                f"merged into body '{body}'")
+    if v.kind == "roundoff":
+        warnings.append(f"body '{body}' inertia: {v.why}, rounded to 0")
+        return tidy(inertia)
+    if v.kind in ("point", "singular"):
+        warnings.append(f"body '{body}' has {v.why if v.kind == 'point' else 'a singular inertia: ' + v.why}; "
+                        "accepted, as the equations of motion stay regular")
+    return 0.5 * (inertia + inertia.T)
+
+
+def _check_regular(raw: RawRobot, bodies, joints, world, body_links) -> None:
+    """Refuse a model whose mass matrix is singular (a motion with no kinetic energy), naming a body."""
+    found = null_motion(bodies, joints, world)
+    if found is None:
+        return
+    coords, moved = found
+    by_name = {b.name: b for b in bodies}
+    what = ", ".join(f"'{c}'" if not c.startswith("base ") else c for c in coords)
+    for name in moved:
+        b = by_name[name]
+        if b.mass > 0 and judge(b.inertia).kind in ("point", "singular"):
+            raise E.InertiaError(raw.file, _inertia_element(raw, name, body_links[name]),
+                                 f"is not positive definite (principal moments {list(judge(b.inertia).moments)}): "
+                                 f"{what} would move body '{name}' with no kinetic energy, so the equations of "
+                                 "motion are singular; give it a rotational inertia")
+    name = moved[0] if moved else bodies[0].name
+    raise E.MassError(raw.file, f"link '{name}'", f"{what} would move body '{name}' with no kinetic energy, so "
+                      "the equations of motion are singular; give it a mass and inertia")

@@ -1,0 +1,115 @@
+"""Is a body's inertia physical, and are the equations of motion regular?
+
+Real robot files hold inertias that are untidy but harmless (a point mass, a dummy link's token
+1e-6, round-off, a camera whose own tensor breaks the triangle inequality but is merged into a
+trunk). What matters for the dynamics is the body that moves: the merged body's tensor must be
+positive semi-definite and satisfy the triangle inequality to ``TOL`` relative to its largest
+principal moment (as Pinocchio and MuJoCo judge it), and the joint-space mass matrix must be regular.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TOL = 1e-6  # relative to the largest principal moment: the rounding of 6-7 significant digits
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """``kind``: ok | point (all moments zero) | singular (one moment ~0: a thin rod) | roundoff
+    (negative by round-off only) | unphysical; ``moments`` principal moments, kg m^2; ``why`` text."""
+
+    kind: str
+    moments: tuple[float, float, float]
+    why: str = ""
+
+
+def judge(inertia) -> Verdict:
+    """Classify a 3x3 inertia tensor (kg m^2, about the COM)."""
+    I = np.asarray(inertia, dtype=float)
+    ev = np.linalg.eigvalsh(0.5 * (I + I.T))
+    mom = tuple(float(x) for x in ev)
+    scale = float(np.max(np.abs(ev)))
+    if scale == 0.0:
+        return Verdict("point", mom, "zero inertia (a point mass)")
+    a, b, c = ev
+    if a < -TOL * scale:
+        return Verdict("unphysical", mom, f"is not positive definite (principal moments {list(mom)})")
+    if a + b < c * (1 - TOL):
+        return Verdict("unphysical", mom, f"breaks the triangle inequality: {a:.6g} + {b:.6g} < {c:.6g} "
+                       f"(principal moments {list(mom)})")
+    if a < 0:
+        return Verdict("roundoff", mom, f"a principal moment is negative by round-off ({a:.3g} kg m^2)")
+    if a <= TOL * scale:
+        return Verdict("singular", mom, f"a principal moment is ~0 (a thin rod; principal moments {list(mom)})")
+    return Verdict("ok", mom)
+
+
+def tidy(inertia) -> np.ndarray:
+    """Symmetrised, with principal moments negative by round-off raised to exactly 0."""
+    I = 0.5 * (np.asarray(inertia, dtype=float) + np.asarray(inertia, dtype=float).T)
+    ev, V = np.linalg.eigh(I)
+    if ev[0] >= 0:
+        return I
+    return (V * np.maximum(ev, 0.0)) @ V.T
+
+
+def _skew(c) -> np.ndarray:
+    return np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+
+
+def spatial_inertia(mass: float, com_w, inertia_w) -> np.ndarray:
+    """6x6 inertia about the world origin, world axes, for twists [omega; v_origin]."""
+    c = np.asarray(com_w, dtype=float)
+    S = _skew(c)
+    out = np.zeros((6, 6))
+    out[:3, :3] = inertia_w + mass * (c @ c * np.eye(3) - np.outer(c, c))
+    out[:3, 3:] = mass * S
+    out[3:, :3] = mass * S.T
+    out[3:, 3:] = mass * np.eye(3)
+    return out
+
+
+BASE_COORDS = ("base roll", "base pitch", "base yaw", "base x", "base y", "base z")
+
+
+def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10):
+    """The floating-base mass matrix at the zero pose (base at the world origin): None if it is regular
+    (smallest eigenvalue of the diagonally scaled matrix above ``rel``), else (coordinate names that
+    the null motion uses, body names it moves). ``world``: body name -> 4x4 pose at the zero pose."""
+    n = 6 + len(joints)
+    names = list(BASE_COORDS) + [j.name for j in joints]
+    cols: dict[str, list[tuple[int, np.ndarray]]] = {}
+    base = bodies[0].name
+    cols[base] = [(i, np.eye(6)[i]) for i in range(6)]
+    for k, j in enumerate(joints):
+        T = world[j.child]
+        a = T[:3, :3] @ np.asarray(j.axis, dtype=float)
+        p = T[:3, 3]
+        s = np.concatenate([np.zeros(3), a]) if j.type == "prismatic" else np.concatenate([a, np.cross(p, a)])
+        cols[j.child] = cols[j.parent] + [(6 + k, s)]
+    M = np.zeros((n, n))
+    Js = {}
+    for b in bodies:
+        T = world[b.name]
+        R = T[:3, :3]
+        Phi = spatial_inertia(b.mass, T[:3, 3] + R @ np.asarray(b.com), R @ np.asarray(b.inertia) @ R.T)
+        J = np.zeros((6, n))
+        for i, s in cols[b.name]:
+            J[:, i] = s
+        Js[b.name] = J
+        M += J.T @ Phi @ J
+    d = np.sqrt(np.clip(np.diag(M), 0.0, None))
+    if np.any(d <= 0):
+        v = (d <= 0).astype(float)
+    else:
+        Ms = M / np.outer(d, d)
+        ev, V = np.linalg.eigh(0.5 * (Ms + Ms.T))
+        if ev[0] > rel:
+            return None
+        v = V[:, 0] / d
+        v /= np.max(np.abs(v))
+    coords = [names[i] for i in range(n) if abs(v[i]) > 0.05]
+    moved = [b.name for b in bodies if np.linalg.norm(Js[b.name] @ v) > 1e-9]
+    return coords, moved
