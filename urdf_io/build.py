@@ -311,7 +311,7 @@ def _check_regular(raw: RawRobot, bodies, joints, world, body_links) -> None:
         b = by_name[name]
         if b.mass > 0 and judge(b.inertia).kind in ("point", "singular"):
             raise E.InertiaError(raw.file, _inertia_element(raw, name, body_links[name]),
-                                 f"is not positive definite (principal moments {list(judge(b.inertia).moments)}): "
+                                 "is not positive definite (principal moments " + ", ".join(f"{x:.3g}" for x in judge(b.inertia).moments) + " kg m^2): "
                                  f"{what} would move body '{name}' with no kinetic energy, so the equations of "
                                  "motion are singular; give it a rotational inertia")
     name = moved[0] if moved else bodies[0].name

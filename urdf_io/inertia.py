@@ -30,19 +30,20 @@ def judge(inertia) -> Verdict:
     I = np.asarray(inertia, dtype=float)
     ev = np.linalg.eigvalsh(0.5 * (I + I.T))
     mom = tuple(float(x) for x in ev)
+    shown = ", ".join(f"{x:.3g}" for x in ev) + " kg m^2"
     scale = float(np.max(np.abs(ev)))
     if scale == 0.0:
         return Verdict("point", mom, "zero inertia (a point mass)")
     a, b, c = ev
     if a < -TOL * scale:
-        return Verdict("unphysical", mom, f"is not positive definite (principal moments {list(mom)})")
+        return Verdict("unphysical", mom, f"is not positive definite (principal moments {shown})")
     if a + b < c * (1 - TOL):
         return Verdict("unphysical", mom, f"breaks the triangle inequality: {a:.6g} + {b:.6g} < {c:.6g} "
-                       f"(principal moments {list(mom)})")
+                       "(principal moments, kg m^2)")
     if a < 0:
         return Verdict("roundoff", mom, f"a principal moment is negative by round-off ({a:.3g} kg m^2)")
     if a <= TOL * scale:
-        return Verdict("singular", mom, f"a principal moment is ~0 (a thin rod; principal moments {list(mom)})")
+        return Verdict("singular", mom, f"a principal moment is ~0 (a thin rod; principal moments {shown})")
     return Verdict("ok", mom)
 
 
@@ -100,9 +101,11 @@ def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10
             J[:, i] = s
         Js[b.name] = J
         M += J.T @ Phi @ J
-    d = np.sqrt(np.clip(np.diag(M), 0.0, None))
-    if np.any(d <= 0):
-        v = (d <= 0).astype(float)
+    diag = np.clip(np.diag(M), 0.0, None)
+    dead = diag <= 1e-14 * diag.max()  # a coordinate that moves nothing (round-off aside)
+    d = np.sqrt(diag)
+    if np.any(dead):
+        v = dead.astype(float)
     else:
         Ms = M / np.outer(d, d)
         ev, V = np.linalg.eigh(0.5 * (Ms + Ms.T))
