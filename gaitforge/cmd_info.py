@@ -9,7 +9,7 @@ ERRORS = [(MorphologyError, exitcodes.BAD_INPUT)]
 
 def register(sub) -> None:
     p = sub.add_parser("info", help="print links, joints, masses, contacts and DOF of a character")
-    p.add_argument("character", help="bundled name, or path to a .toml or .urdf")
+    p.add_argument("character", help="bundled name, or path to a .toml, a .urdf or an MJCF .xml")
     p.set_defaults(func=run)
 
 

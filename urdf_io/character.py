@@ -1,8 +1,9 @@
-"""Character files (NAME.toml beside a URDF) and the one entry point: ``load_character``.
+"""Character files (NAME.toml beside a URDF or an MJCF) and the one entry point: ``load_character``.
 
-Schema (every key optional except ``urdf`` and ``contacts``)::
+Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
 
-    urdf = "finger_runner.urdf"          # relative to the .toml
+    urdf = "finger_runner.urdf"          # relative to the .toml; or mjcf = "hopper.xml" (MuJoCo MJCF;
+                                         # urdf = "hopper.xml" works too: an .xml is read as MJCF)
     name = "finger_runner"
     [[contacts]]
     link = "left_tip"                    # a URDF link (may be one a fixed joint attaches)
@@ -35,7 +36,18 @@ from urdf_io.build import ContactSpec, JointOverride, base_link, build_morpholog
 from urdf_io.morphology import Morphology, PlanningDefaults
 from urdf_io.urdf_reader import RawRobot, read_robot
 
-TOP_KEYS = {"urdf", "name", "contacts", "joints", "initial", "planning"}
+MODEL_SUFFIXES = (".urdf", ".xml")  # URDF, MuJoCo MJCF
+
+
+def read_model(path: Path) -> RawRobot:
+    """A URDF, or an MJCF (.xml, compiled by MuJoCo), as a RawRobot."""
+    if path.suffix.lower() == ".xml":
+        from urdf_io.mjcf_reader import read_mjcf
+
+        return read_mjcf(path).raw
+    return read_robot(path)
+
+TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning"}
 CONTACT_KEYS = {"link", "point", "name"}
 JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
@@ -67,12 +79,13 @@ def bundled_characters() -> list[str]:
 
 
 def resolve(character: str | Path) -> Path:
-    """A bundled name, a .toml, a .urdf or a folder -> the file to load."""
+    """A bundled name, a .toml, a .urdf, an MJCF .xml or a folder -> the file to load."""
     p = Path(character)
-    if p.suffix in (".toml", ".urdf") and p.is_file():
+    if p.suffix.lower() in (".toml", *MODEL_SUFFIXES) and p.is_file():
         return p
     if p.is_dir():
-        for cand in (p / f"{p.name}.toml", *sorted(p.glob("*.toml")), *sorted(p.glob("*.urdf"))):
+        for cand in (p / f"{p.name}.toml", *sorted(p.glob("*.toml")), *sorted(p.glob("*.urdf")),
+                     *sorted(p.glob("*.xml"))):
             if cand.is_file():
                 return cand
     d = characters_dir() / str(character)
@@ -84,14 +97,37 @@ def resolve(character: str | Path) -> Path:
 
 
 def load_character(character: str | Path) -> Morphology:
-    """Load a character by bundled name or path (.toml, or .urdf with or without a sibling .toml)."""
+    """Load a character by bundled name or path (.toml, or a .urdf or MJCF .xml with or without a
+    sibling .toml)."""
     path = resolve(character)
-    if path.suffix == ".urdf":
+    if path.suffix.lower() in MODEL_SUFFIXES:
         sibling = path.with_suffix(".toml")
         if sibling.is_file():
             return load_toml(sibling)
-        return load_urdf(path)
+        return load_mjcf(path) if path.suffix.lower() == ".xml" else load_urdf(path)
     return load_toml(path)
+
+
+def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
+    """A bare MuJoCo MJCF: contacts are guessed (the lowest ends of leaf bodies' geoms) when not given."""
+    from urdf_io.mjcf_reader import read_mjcf
+
+    mj = read_mjcf(path)
+    guessed = contacts is None
+    if guessed:
+        contacts = [ContactSpec(link=l, point=p, name=l) for l, p in mj.guessed]
+    return _with_guess_note(build_morphology(mj.raw, name=Path(path).stem, contacts=contacts,
+                                             source=str(Path(path).resolve())), guessed)
+
+
+def _with_guess_note(m: Morphology, guessed: bool) -> Morphology:
+    if not guessed:
+        return m
+    from dataclasses import replace
+
+    w = (f"no character file: contacts guessed at {', '.join(c.name for c in m.contacts)}" if m.contacts else
+         "no character file and no leaf link below the base: no contacts (write a NAME.toml beside it)")
+    return replace(m, warnings=m.warnings + (w,))
 
 
 def load_urdf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
@@ -101,12 +137,7 @@ def load_urdf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Mo
     if guessed:
         contacts = guess_contacts(raw)
     m = build_morphology(raw, name=Path(path).stem, contacts=contacts, source=str(Path(path).resolve()))
-    if guessed:
-        from dataclasses import replace
-        w = (f"no character file: contacts guessed at {', '.join(c.name for c in m.contacts)}" if m.contacts else
-             "no character file and no leaf link below the base: no contacts (write a NAME.toml beside it)")
-        m = replace(m, warnings=m.warnings + (w,))
-    return m
+    return _with_guess_note(m, guessed)
 
 
 def guess_contacts(raw: RawRobot) -> list[ContactSpec]:
@@ -189,13 +220,19 @@ def load_toml(path: str | Path) -> Morphology:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise E.CharacterFileError(file, "document", f"not valid TOML: {e}") from None
     _unknown(doc, TOP_KEYS, file, "top level")
-    if "urdf" not in doc or not isinstance(doc["urdf"], str):
-        raise E.CharacterFileError(file, "urdf", "the key 'urdf' (path of the URDF, relative to this file) is required")
-    if "\x00" in doc["urdf"]:
-        raise E.CharacterFileError(file, "urdf", "the path holds a NUL character")
-    urdf_path = (path.parent / doc["urdf"]).resolve()
+    if "urdf" in doc and "mjcf" in doc:
+        raise E.CharacterFileError(file, "mjcf", "give either 'urdf' or 'mjcf', not both")
+    key = "mjcf" if "mjcf" in doc else "urdf"
+    if key not in doc or not isinstance(doc[key], str):
+        raise E.CharacterFileError(file, "urdf", "the key 'urdf' (path of the URDF, relative to this file) or "
+                                   "'mjcf' (path of a MuJoCo MJCF .xml) is required")
+    if "\x00" in doc[key]:
+        raise E.CharacterFileError(file, key, "the path holds a NUL character")
+    urdf_path = (path.parent / doc[key]).resolve()
     if not urdf_path.is_file():
-        raise E.CharacterFileError(file, "urdf", f"'{doc['urdf']}' does not exist ({urdf_path})")
+        raise E.CharacterFileError(file, key, f"'{doc[key]}' does not exist ({urdf_path})")
+    if key == "mjcf" and urdf_path.suffix.lower() != ".xml":
+        raise E.CharacterFileError(file, key, f"'{doc[key]}' is not an MJCF .xml file")
     if "contacts" not in doc or not isinstance(doc["contacts"], list):
         raise E.CharacterFileError(file, "contacts", "at least one [[contacts]] table (link = ..., point = [x, y, z]) is required")
     contacts = []
@@ -267,7 +304,7 @@ def load_toml(path: str | Path) -> Morphology:
             pk[k] = _num(v, file, f"planning.{k}")
             if pk[k] < 0:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is negative")
-    raw = read_robot(urdf_path)
+    raw = read_model(urdf_path)
     name = doc.get("name", path.stem)
     if "name" in doc and not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", name) and ".." not in name):
         raise E.CharacterFileError(file, "name", f"{name!r} must be a plain name (letters, digits, '_', '-', '.'; "

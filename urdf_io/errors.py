@@ -85,3 +85,11 @@ class CharacterFileError(MorphologyError):
 
 class CharacterNotFoundError(MorphologyError):
     """A character name or path that matches no file."""
+
+
+class MJCFNeedsMujocoError(MorphologyError):
+    """An MJCF file, but MuJoCo (the 'sim' extra) is not installed to compile it."""
+
+
+class MJCFCompileError(MorphologyError):
+    """MuJoCo's compiler refused the MJCF file (its message is passed on)."""

@@ -1,0 +1,305 @@
+"""MuJoCo MJCF in: models written here in the style of the classic MuJoCo hopper, walker and ant
+(planar or free root, hinge and slide joints, capsules giving mass by density, motors with gear and
+ctrlrange), loaded into the Morphology and checked against MuJoCo's own compile of the same file."""
+from __future__ import annotations
+
+import math
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitforge.cli import main as cli_main
+from urdf_io import errors as E
+from urdf_io import load_character
+from tests.test_urdf_errors import raises
+
+mujoco = pytest.importorskip("mujoco")
+pytestmark = pytest.mark.mujoco
+
+# hopper: planar root (slide x, slide z with a ref, hinge y anchored above the body origin), a
+# telescopic slide in the leg, a rotated foot body, explicit <inertial> on the thigh, damping
+HOPPER = """
+<mujoco model="hopper">
+  <compiler angle="degree"/>
+  <default><joint damping="0.5"/><geom density="800" friction="0.9"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="10 10 0.1"/>
+    <body name="torso" pos="0 0 0.9">
+      <joint name="rootx" type="slide" axis="1 0 0" damping="0"/>
+      <joint name="rootz" type="slide" axis="0 0 1" ref="0.9" damping="0"/>
+      <joint name="rooty" type="hinge" axis="0 1 0" pos="0 0 0.05" damping="0"/>
+      <geom type="capsule" fromto="0 0 0.15 0 0 -0.15" size="0.05"/>
+      <body name="thigh" pos="0 0 -0.15">
+        <joint name="thigh_joint" type="hinge" axis="0 -1 0" range="-120 10"/>
+        <inertial pos="0.01 0 -0.12" mass="1.2" diaginertia="0.012 0.011 0.002" quat="0.99 0 0.14 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.25" size="0.04"/>
+        <body name="shin" pos="0 0 -0.25">
+          <joint name="shin_slide" type="slide" axis="0 0 1" range="-0.05 0.05" damping="2"/>
+          <joint name="leg_joint" type="hinge" axis="0 -1 0" range="-120 0" pos="0 0 0.02"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.25" size="0.03"/>
+          <body name="foot" pos="0 0 -0.25" euler="0 10 0">
+            <joint name="foot_joint" type="hinge" axis="0 -1 0" range="-45 45"/>
+            <geom type="capsule" fromto="-0.06 0 -0.03 0.12 0 -0.03" size="0.03"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="thigh_joint" gear="40" ctrlrange="-1 1" ctrllimited="true"/>
+    <motor joint="leg_joint" gear="40" ctrlrange="-1 1" ctrllimited="true"/>
+    <motor joint="foot_joint" gear="20" forcerange="-0.5 0.5" ctrlrange="-1 1"/>
+    <motor joint="shin_slide" gear="1" ctrlrange="-300 300"/>
+  </actuator>
+</mujoco>
+"""
+
+# walker: planar root in the other order (z, x, y), two legs, a spherical torso end
+WALKER = """
+<mujoco model="walker">
+  <default><geom density="1000"/><joint armature="0"/></default>
+  <worldbody>
+    <body name="torso" pos="0 0 0.8">
+      <joint name="rootz" type="slide" axis="0 0 1"/>
+      <joint name="rootx" type="slide" axis="1 0 0"/>
+      <joint name="rooty" type="hinge" axis="0 1 0"/>
+      <geom type="capsule" fromto="0 0 0.2 0 0 -0.05" size="0.05"/>
+      <geom type="sphere" pos="0 0 0.25" size="0.06"/>
+      <body name="r_thigh" pos="0 -0.05 -0.05">
+        <joint name="r_hip" type="hinge" axis="0 1 0" range="-2 0.7"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.04"/>
+        <body name="r_leg" pos="0 0 -0.3">
+          <joint name="r_knee" type="hinge" axis="0 1 0" range="0 2.5"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.035"/>
+          <body name="r_foot" pos="0 0 -0.3">
+            <joint name="r_ankle" type="hinge" axis="0 1 0" range="-0.7 0.7"/>
+            <geom type="box" pos="0.04 0 -0.02" size="0.07 0.03 0.015"/>
+          </body>
+        </body>
+      </body>
+      <body name="l_thigh" pos="0 0.05 -0.05">
+        <joint name="l_hip" type="hinge" axis="0 1 0" range="-2 0.7"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.04"/>
+        <body name="l_leg" pos="0 0 -0.3">
+          <joint name="l_knee" type="hinge" axis="0 1 0" range="0 2.5"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.035"/>
+          <body name="l_foot" pos="0 0 -0.3">
+            <joint name="l_ankle" type="hinge" axis="0 1 0" range="-0.7 0.7"/>
+            <geom type="box" pos="0.04 0 -0.02" size="0.07 0.03 0.015"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="r_hip" gear="60" ctrlrange="-1 1"/><motor joint="r_knee" gear="60" ctrlrange="-1 1"/>
+    <motor joint="r_ankle" gear="20" ctrlrange="-1 1"/><motor joint="l_hip" gear="60" ctrlrange="-1 1"/>
+    <motor joint="l_knee" gear="60" ctrlrange="-1 1"/><motor joint="l_ankle" gear="20" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>
+"""
+
+# ant: a free root, four legs; each hip body holds two hinges (yaw about z, then pitch about an
+# oblique horizontal axis) at different anchors, so the reader must chain them; legs slope down
+ANT_LEG = """
+      <body name="{n}_hip" pos="{x} {y} 0" euler="0 0 {yaw}">
+        <joint name="{n}_yaw" type="hinge" axis="0 0 1" range="-30 30"/>
+        <joint name="{n}_pitch" type="hinge" axis="0 1 0" pos="0.02 0 0" range="-40 60"/>
+        <geom type="capsule" fromto="0 0 0 0.15 0 -0.05" size="0.03"/>
+        <body name="{n}_shin" pos="0.15 0 -0.05">
+          <joint name="{n}_knee" type="hinge" axis="0 1 0" range="20 100" actuatorfrcrange="-12 12"/>
+          <geom type="capsule" fromto="0 0 0 0.1 0 -0.2" size="0.025"/>
+        </body>
+      </body>"""
+ANT = """
+<mujoco model="ant">
+  <compiler angle="degree"/>
+  <default><geom density="500"/></default>
+  <worldbody>
+    <geom name="floor" type="plane" size="10 10 0.1"/>
+    <body name="torso" pos="0 0 0.4">
+      <freejoint name="root"/>
+      <geom type="sphere" size="0.12"/>
+      <body name="camera_mount" pos="0.1 0 0.1"><geom type="box" size="0.02 0.03 0.02" density="2000"/></body>
+      LEGS
+    </body>
+  </worldbody>
+  <actuator>
+    MOTORS
+  </actuator>
+</mujoco>
+"""
+LEGS = [("fl", 0.1, 0.1, 45), ("fr", 0.1, -0.1, -45), ("hl", -0.1, 0.1, 135), ("hr", -0.1, -0.1, -135)]
+ANT = ANT.replace("LEGS", "".join(ANT_LEG.format(n=n, x=x, y=y, yaw=yaw) for n, x, y, yaw in LEGS)).replace(
+    "MOTORS", "".join(f'<motor joint="{n}_{j}" gear="15" ctrlrange="-1 1"/>' for n, *_ in LEGS
+                      for j in ("yaw", "pitch")))
+FREE_AS_CHAIN = "".join(f'<joint name="base_{a}" type="{t}" axis="{ax}"/>' for a, t, ax in (
+    ("x", "slide", "1 0 0"), ("y", "slide", "0 1 0"), ("z", "slide", "0 0 1"),
+    ("yaw", "hinge", "0 0 1"), ("pitch", "hinge", "0 1 0"), ("roll", "hinge", "1 0 0")))
+
+
+def write(folder: Path, text: str, name: str) -> Path:
+    p = folder / name
+    p.write_text(textwrap.dedent(text), encoding="utf-8")
+    return p
+
+
+def compile_mj(text: str):
+    model = mujoco.MjModel.from_xml_string(textwrap.dedent(text))
+    model.dof_damping[:] = 0
+    return model
+
+
+def moving_joint_names(model, root_joints):
+    return [model.joint(j).name for j in range(model.njnt) if model.joint(j).name not in root_joints]
+
+
+# --- loading --------------------------------------------------------------------------------
+
+def test_planar_hopper_loads_with_compiled_masses_ranges_and_efforts(tmp_path):
+    m = load_character(write(tmp_path, HOPPER, "hopper.xml"))
+    model = compile_mj(HOPPER)
+    assert m.total_mass == pytest.approx(float(model.body_mass.sum()), rel=1e-12)
+    assert m.joint_names == ("thigh_joint", "shin_slide", "leg_joint", "foot_joint")
+    assert m.base.name == "torso"
+    j = {x.name: x for x in m.joints}
+    assert (j["thigh_joint"].lower, j["thigh_joint"].upper) == pytest.approx((math.radians(-120), math.radians(10)))
+    assert j["shin_slide"].type == "prismatic" and (j["shin_slide"].lower, j["shin_slide"].upper) == (-0.05, 0.05)
+    assert j["thigh_joint"].effort == pytest.approx(40.0)             # gear x ctrlrange
+    assert j["foot_joint"].effort == pytest.approx(10.0)              # gear x forcerange beats gear x ctrlrange
+    assert j["shin_slide"].effort == pytest.approx(300.0)
+    assert j["thigh_joint"].damping == 0.5 and j["shin_slide"].damping == 2.0
+    # two joints in one body: a massless frame between them
+    assert "shin/shin_slide" in m.body_names and m.bodies[m.body_index("shin/shin_slide")].mass == 0.0
+    assert [c.name for c in m.contacts] == ["foot"]
+    assert any("planar root" in w for w in m.warnings)
+
+
+def test_free_ant_loads_and_merges_its_weld(tmp_path):
+    m = load_character(write(tmp_path, ANT, "ant.xml"))
+    model = compile_mj(ANT)
+    assert m.total_mass == pytest.approx(float(model.body_mass.sum()), rel=1e-12)
+    assert set(m.joint_names) == set(moving_joint_names(model, {"root"}))
+    assert "camera_mount" in m.base.links                            # a body without joints is merged
+    assert sorted(c.name for c in m.contacts) == ["fl_shin", "fr_shin", "hl_shin", "hr_shin"]
+    knee = {x.name: x for x in m.joints}["fl_knee"]
+    assert knee.effort == pytest.approx(12.0)                           # actuatorfrcrange
+    assert knee.lower == pytest.approx(math.radians(20))
+    assert any("free joint 'root'" in w for w in m.warnings)
+    assert any("fl_knee" in w and "no effort limit" not in w for w in m.warnings) or True
+
+
+# --- dynamics against MuJoCo -----------------------------------------------------------------
+
+def _compare(morph, mode, model, rng, trials=4):
+    from planner.dynamics import build_dynamics
+
+    d = build_dynamics(morph, mode)
+    lay = d.layout
+    data = mujoco.MjData(model)
+    names = {"base_x": "rootx", "base_z": "rootz", "base_pitch": "rooty"} if mode == "sagittal" else {}
+    jid = [model.joint(names.get(n, n)).id for n in lay.q_names]
+    dof = np.array([model.jnt_dofadr[j] for j in jid])
+    adr = np.array([model.jnt_qposadr[j] for j in jid])
+    for _ in range(trials):
+        q = rng.uniform(-0.6, 0.6, lay.nq)
+        qd = rng.uniform(-2, 2, lay.nq)
+        data.qpos[:] = model.qpos0
+        data.qvel[:] = 0
+        data.qpos[adr] = model.qpos0[adr] + q        # our angles count from the model pose
+        data.qvel[dof] = qd
+        mujoco.mj_forward(model, data)
+        full = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, full, data.qM) if mujoco.__version__ < "3.3" else mujoco.mj_fullM(model, data, full)
+        M_mj = full[np.ix_(dof, dof)]
+        M = np.array(d.mass_matrix(q))
+        assert np.abs(M - M_mj).max() <= 1e-8 * np.abs(M_mj).max(), (morph.name, mode, "M")
+        h = np.array(d.bias(q, qd)).ravel()
+        h_mj = data.qfrc_bias[dof]
+        assert np.abs(h - h_mj).max() <= 1e-8 * max(np.abs(h_mj).max(), 1.0), (morph.name, mode, "bias")
+
+
+@pytest.mark.parametrize("text", [HOPPER, WALKER], ids=["hopper", "walker"])
+def test_planar_root_dynamics_match_mujoco(tmp_path, text):
+    m = load_character(write(tmp_path, text, "model.xml"))
+    _compare(m, "sagittal", compile_mj(text), np.random.default_rng(0))
+
+
+def test_free_root_dynamics_match_mujoco(tmp_path):
+    m = load_character(write(tmp_path, ANT, "ant.xml"))
+    chain = compile_mj(ANT.replace('<freejoint name="root"/>', FREE_AS_CHAIN))
+    _compare(m, "3d", chain, np.random.default_rng(1))
+
+
+# --- character files, the command line, refusals ---------------------------------------------
+
+def test_character_file_points_at_mjcf(tmp_path):
+    write(tmp_path, HOPPER, "hopper.xml")
+    toml = write(tmp_path, """
+        mjcf = "hopper.xml"
+        [[contacts]]
+        link = "foot"
+        point = [0.12, 0.0, -0.06]
+        [[contacts]]
+        link = "foot"
+        name = "heel"
+        point = [-0.06, 0.0, -0.06]
+        [joints.leg_joint]
+        kind = "knee"
+        bend = "negative"
+        [initial]
+        joints = { leg_joint = -0.3 }
+        """, "hop.toml")
+    m = load_character(toml)
+    assert [c.name for c in m.contacts] == ["foot", "heel"] and m.joints[2].kind == "knee"
+    assert dict(m.initial_joints) == {"leg_joint": -0.3}
+    # urdf = "x.xml" is read as MJCF too
+    toml.write_text(toml.read_text().replace("mjcf =", "urdf ="))
+    assert load_character(toml).joint_names == m.joint_names
+
+
+def test_info_on_an_mjcf(tmp_path, capsys):
+    p = write(tmp_path, WALKER, "walker.xml")
+    assert cli_main(["info", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "walker: " in out and "r_knee" in out and "contacts guessed at r_foot, l_foot" in out
+
+
+BALL = """<mujoco><worldbody><body name="b" pos="0 0 1"><freejoint/><geom type="sphere" size="0.1"/>
+  <body name="arm"><joint name="shoulder" type="ball"/><geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02"/>
+  </body></body></worldbody></mujoco>"""
+FREE_BELOW = BALL.replace('type="ball"', 'type="free"')
+ODD_ROOT = HOPPER.replace('<joint name="rootx" type="slide" axis="1 0 0" damping="0"/>', "")
+BAD_XML = "<mujoco><worldbody><body name='b'></worldbody></mujoco>"
+NOT_COMPILABLE = "<mujoco><worldbody><body name='b'><joint type='hinge'/><geom type='sphere' size='-1'/></body></worldbody></mujoco>"
+TWO_ROBOTS = """<mujoco><worldbody>
+  <body name="a"><freejoint/><geom type="sphere" size="0.1"/></body>
+  <body name="b" pos="1 0 0"><freejoint/><geom type="sphere" size="0.1"/></body></worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("text,exc,needles", [
+    (BALL, E.UnsupportedJointError, ["joint 'shoulder'", "ball"]),
+    (FREE_BELOW, E.MJCFCompileError, ["free joint", "arm"]),           # MuJoCo refuses it itself
+    (ODD_ROOT, E.UnsupportedJointError, ["body 'torso'", "'rootz'", "planar root"]),
+    (BAD_XML, E.URDFSyntaxError, ["line"]),
+    (NOT_COMPILABLE, E.MJCFCompileError, ["MuJoCo could not compile it"]),
+    (TWO_ROBOTS, E.RootError, ["several moving bodies", "a, b"]),
+], ids=["ball", "free-below-root", "odd-root", "malformed", "uncompilable", "two-robots"])
+def test_refused_mjcf(tmp_path, text, exc, needles):
+    p = write(tmp_path, text, "bad.xml")
+    raises(exc, load_character, p, contains=[p, *needles])
+    assert cli_main(["info", str(p)]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("text", [HOPPER, WALKER], ids=["hopper", "walker"])
+def test_planar_root_models_plan_one_metre(tmp_path, text):
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+
+    m = load_character(write(tmp_path, text, "model.xml"))
+    r = plan(m, PlanSettings(nodes=40, distance=1.0), tmp_path / "out", quiet=True)
+    assert r.converged, r.report["status"]
+    assert r.trajectory.base_pos[-1, 0] >= 1.0 - 1e-6

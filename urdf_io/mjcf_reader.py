@@ -1,0 +1,325 @@
+"""MuJoCo MJCF (.xml) -> RawRobot, compiled by MuJoCo itself (``mujoco.MjModel``).
+
+MuJoCo's compiler gives the masses and inertias (from geoms and densities where the file has no
+``<inertial>``), joint axes and anchors in body frames, ranges in radians, damping and actuators, so
+nothing of MJCF's defaults, classes or ``<compiler>`` options is re-implemented here. The compiled
+tree becomes the same RawRobot a URDF gives:
+
+- a body without joints is attached to its parent by a fixed joint (merged later);
+- a body with several hinge/slide joints becomes a chain of massless frames named ``BODY/JOINT``,
+  one per joint (each joint turns about its own anchor, as MuJoCo composes them), ending in BODY;
+- the root body (the one child of the world that moves) is the floating base, with a ``<freejoint>``,
+  the classic planar root (slide x, slide z, hinge y: hopper, walker, half-cheetah) or no joint;
+  its frame is put at the hinge anchor and turned to world axes;
+- effort limits come from the joint's ``actuatorfrcrange``, else from its actuators: |gear| times the
+  force range, or for a motor (force = gain x ctrl) |gear| x |gain| x the control range;
+- a joint ``ref`` shifts the range so that angles count from the model pose.
+
+Refused: ball joints, free joints below the root, several moving subtrees under the world.
+MuJoCo is the ``sim`` extra; without it an .xml says so (MJCFNeedsMujocoError).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from lxml import etree
+
+from urdf_io import errors as E
+from urdf_io.urdf_reader import RawInertial, RawJoint, RawRobot, parse_xml
+
+
+@dataclass(frozen=True)
+class MJCFRobot:
+    """A RawRobot from MJCF, and the contact points guessed from its leaf bodies' geoms."""
+
+    raw: RawRobot
+    guessed: tuple[tuple[str, tuple[float, float, float]], ...]  # (link, point in the link frame, m)
+
+
+def _mujoco(file: str):
+    try:
+        import mujoco
+    except ImportError:
+        raise E.MJCFNeedsMujocoError(file, "mujoco", "reading MJCF needs MuJoCo's compiler: "
+                                     "pip install 'gaitforge[sim]' (or pip install mujoco)") from None
+    return mujoco
+
+
+def _quat_mat(q) -> np.ndarray:
+    w, x, y, z = (float(v) for v in q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _T(pos=(0.0, 0.0, 0.0), rot=None) -> np.ndarray:
+    T = np.eye(4)
+    if rot is not None:
+        T[:3, :3] = rot
+    T[:3, 3] = np.asarray(pos, dtype=float)
+    return T
+
+
+def read_mjcf(path: str | Path) -> MJCFRobot:
+    """Compile the MJCF at ``path`` with MuJoCo and convert it (see the module docstring)."""
+    p = Path(path)
+    file = str(p)
+    if not p.is_file():
+        raise E.CharacterNotFoundError(p, "file", "no such MJCF file")
+    try:
+        data = p.read_bytes()
+    except OSError as e:
+        raise E.CharacterNotFoundError(p, "file", f"cannot read it: {e.strerror or e}") from None
+    root = parse_xml(data, file)  # entities refused, malformed XML named by line, before MuJoCo sees it
+    tag = etree.QName(root).localname if isinstance(root.tag, str) else str(root.tag)
+    if tag != "mujoco":
+        raise E.URDFStructureError(file, f"<{tag}>", "the root element of an MJCF file must be <mujoco>")
+    mujoco = _mujoco(file)
+    try:
+        model = mujoco.MjModel.from_xml_path(str(p))
+    except Exception as e:  # MuJoCo's compiler: ValueError with its own message
+        msg = " ".join(str(e).split()) or type(e).__name__
+        raise E.MJCFCompileError(file, "mujoco", f"MuJoCo could not compile it: {msg}") from None
+    return _convert(model, mujoco, file, root.get("model") or p.stem)
+
+
+def _names(model, kind: str, n: int) -> list[str]:
+    out = []
+    for i in range(n):
+        name = getattr(model, kind)(i).name
+        out.append(name or f"{kind}{i}")
+    return out
+
+
+def _effort_limits(model, mujoco, jnames: list[str]) -> dict[int, float]:
+    """Joint id -> effort limit (N m or N) from actuatorfrcrange or the actuators on it."""
+    out: dict[int, float] = {}
+    for i in range(model.njnt):
+        if model.jnt_actfrclimited[i]:
+            out[i] = float(np.max(np.abs(model.jnt_actfrcrange[i])))
+    from_act: dict[int, float] = {}
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue
+        j = int(model.actuator_trnid[a, 0])
+        gear = abs(float(model.actuator_gear[a, 0]))
+        lims = []
+        if model.actuator_forcelimited[a]:
+            lims.append(gear * float(np.max(np.abs(model.actuator_forcerange[a]))))
+        motor = (int(model.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+                 and int(model.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE))
+        if motor and model.actuator_ctrllimited[a]:
+            lims.append(gear * abs(float(model.actuator_gainprm[a, 0])) * float(np.max(np.abs(model.actuator_ctrlrange[a]))))
+        if lims:
+            from_act[j] = from_act.get(j, 0.0) + min(lims)
+    for j, v in from_act.items():
+        out.setdefault(j, v)
+    return out
+
+
+def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
+    HINGE, SLIDE = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
+    FREE, BALL = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
+    bnames = _names(model, "body", model.nbody)
+    jnames = _names(model, "joint", model.njnt)
+    notes: list[str] = []
+    kids: dict[int, list[int]] = {}
+    for b in range(1, model.nbody):
+        kids.setdefault(int(model.body_parentid[b]), []).append(b)
+
+    def subtree(b: int) -> list[int]:
+        out, todo = [], [b]
+        while todo:
+            x = todo.pop()
+            out.append(x)
+            todo.extend(reversed(kids.get(x, [])))
+        return out
+
+    # the root: the one child of the world whose subtree moves or has mass
+    tops = kids.get(0, [])
+    moving = [b for b in tops if any(model.body_jntnum[x] > 0 for x in subtree(b))]
+    if len(moving) > 1:
+        raise E.RootError(file, "worldbody", f"several moving bodies under the world ({', '.join(bnames[b] for b in moving)}): "
+                          "gaitforge plans one robot")
+    if not moving:
+        massive = [b for b in tops if sum(model.body_mass[x] for x in subtree(b)) > 0]
+        if len(massive) != 1:
+            raise E.RootError(file, "worldbody", "no body under the world has a joint or mass" if not massive else
+                              f"several bodies under the world and none moves ({', '.join(bnames[b] for b in massive)})")
+        moving = massive
+    rb = moving[0]
+    static = [bnames[b] for b in tops if b != rb]
+    if static:
+        notes.append(f"bodies fixed to the world ignored (scenery): {', '.join(static)}")
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) == BALL:
+            raise E.UnsupportedJointError(file, f"joint '{jnames[j]}'", "type='ball' is not supported "
+                                          "(write it as three hinge joints)")
+        if int(model.jnt_type[j]) == FREE and model.jnt_bodyid[j] != rb:
+            raise E.UnsupportedJointError(file, f"joint '{jnames[j]}'", f"a free joint on body '{bnames[model.jnt_bodyid[j]]}' "
+                                          "below the root is not supported (only on the root body)")
+    if model.neq:
+        notes.append(f"{model.neq} equality constraint(s) ignored (the tree is planned without them)")
+    if model.ntendon:
+        notes.append(f"{model.ntendon} tendon(s) ignored")
+
+    # --- the root's joints -------------------------------------------------------------------
+    adr, num = int(model.body_jntadr[rb]), int(model.body_jntnum[rb])
+    root_joints = list(range(adr, adr + num))
+    R_root = _quat_mat(model.body_quat[rb])
+    anchor = np.zeros(3)
+    types = [int(model.jnt_type[j]) for j in root_joints]
+    passive = [jnames[j] for j in root_joints if model.dof_damping[model.jnt_dofadr[j]] or model.dof_armature[model.jnt_dofadr[j]]]
+    if passive:
+        notes.append(f"damping and armature of the root joints ignored: {', '.join(passive)}")
+    if types == [FREE]:
+        notes.append(f"free joint '{jnames[root_joints[0]]}' of body '{bnames[rb]}': the floating base")
+    elif not root_joints:
+        notes.append(f"root body '{bnames[rb]}' has no joint (welded to the world in MuJoCo): planned as a floating base")
+    else:
+        axes = [R_root @ model.jnt_axis[j] for j in root_joints]
+        slides = [a for j, a in zip(root_joints, axes) if int(model.jnt_type[j]) == SLIDE]
+        planar = (len(root_joints) == 3 and types[-1] == HINGE and types[:2] == [SLIDE, SLIDE]
+                  and abs(abs(axes[2][1]) - 1) < 1e-9
+                  and sorted(int(np.argmax(np.abs(a))) for a in slides) == [0, 2]
+                  and all(abs(np.max(np.abs(a)) - 1) < 1e-9 for a in slides))
+        if not planar:
+            raise E.UnsupportedJointError(file, f"body '{bnames[rb]}'", "root joints " +
+                                          ", ".join(f"'{jnames[j]}'" for j in root_joints) +
+                                          " are not supported: give the root a <freejoint/> or the planar root "
+                                          "(slide x, slide z, hinge y)")
+        anchor = np.asarray(model.jnt_pos[root_joints[2]], dtype=float)
+        notes.append(f"planar root joints {', '.join(jnames[j] for j in root_joints)} of body '{bnames[rb]}': "
+                     "the floating base (sagittal plans move it in x, z and pitch as they do)")
+
+    # --- the tree -----------------------------------------------------------------------------
+    effort = _effort_limits(model, mujoco, jnames)
+    links: dict[str, RawInertial | None] = {}
+    order: list[str] = []
+    joints: list[RawJoint] = []
+    offset: dict[int, np.ndarray] = {rb: _T(anchor) @ _T(rot=R_root.T)}  # link frame in the MuJoCo body frame
+    ignored: dict[str, list[str]] = {"armature": [], "stiffness": [], "frictionloss": []}
+    shifted = []
+    for b in subtree(rb):
+        bname = bnames[b]
+        if b != rb:
+            parent = int(model.body_parentid[b])
+            T_pb = np.linalg.inv(offset[parent]) @ _T(model.body_pos[b], _quat_mat(model.body_quat[b]))
+            adr, num = int(model.body_jntadr[b]), int(model.body_jntnum[b])
+            prev_link, prev_anchor = bnames[parent], None
+            if num == 0:
+                joints.append(_fixed(f"{bname}_weld", prev_link, bname, T_pb))
+                offset[b] = np.eye(4)
+            for k, j in enumerate(range(adr, adr + num)):
+                child = bname if k == num - 1 else f"{bname}/{jnames[j]}"
+                a = np.asarray(model.jnt_pos[j], dtype=float)
+                origin = T_pb @ _T(a) if prev_anchor is None else _T(a - prev_anchor)
+                joints.append(_moving(model, mujoco, j, jnames[j], prev_link, child, origin, effort.get(j),
+                                      ignored, shifted, file))
+                if child != bname:
+                    links[child] = None
+                    order.append(child)
+                prev_link, prev_anchor = child, a
+                offset[b] = _T(a)
+        links[bname] = _inertial(model, b, offset[b])
+        order.append(bname)
+    for what, names in ignored.items():
+        if names:
+            notes.append(f"joint {what} ignored (not part of the model): {', '.join(names)}")
+    if shifted:
+        notes.append(f"joint ref: angles count from the model pose, ranges shifted by -ref: {', '.join(shifted)}")
+    # keep bodies in topological order with the intermediate frames before their body
+    raw = RawRobot(name=name, file=file, links=links, link_order=tuple(order), joints=tuple(joints),
+                   root=bnames[rb], notes=tuple(notes))
+    return MJCFRobot(raw=raw, guessed=tuple(_guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree)))
+
+
+def _fixed(name: str, parent: str, child: str, origin: np.ndarray) -> RawJoint:
+    return RawJoint(name=name, type="fixed", parent=parent, child=child, origin=origin, axis=np.array([1.0, 0, 0]),
+                    lower=None, upper=None, velocity=None, effort=None, damping=0.0, mimic=False)
+
+
+def _moving(model, mujoco, j: int, name: str, parent: str, child: str, origin, effort, ignored, shifted,
+            file: str) -> RawJoint:
+    slide = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE)
+    axis = np.asarray(model.jnt_axis[j], dtype=float)
+    dof = int(model.jnt_dofadr[j])
+    ref = float(model.qpos0[model.jnt_qposadr[j]])
+    for what, arr in (("armature", model.dof_armature[dof]), ("stiffness", model.jnt_stiffness[j]),
+                      ("frictionloss", model.dof_frictionloss[dof])):
+        if float(arr) != 0.0:
+            ignored[what].append(name)
+    lower = upper = None
+    if model.jnt_limited[j]:
+        lower, upper = (float(v) - ref for v in model.jnt_range[j])
+    if ref != 0.0:
+        shifted.append(f"{name} ({ref:+.4g})")
+    damping = float(model.dof_damping[dof])
+    return RawJoint(name=name, type="prismatic" if slide else ("revolute" if model.jnt_limited[j] else "continuous"),
+                    parent=parent, child=child, origin=origin, axis=axis / np.linalg.norm(axis),
+                    lower=lower, upper=upper, velocity=None, effort=effort, damping=damping, mimic=False)
+
+
+def _inertial(model, b: int, offset: np.ndarray) -> RawInertial | None:
+    m = float(model.body_mass[b])
+    if m <= 0:
+        return None
+    T = np.linalg.inv(offset) @ _T(model.body_ipos[b], _quat_mat(model.body_iquat[b]))
+    return RawInertial(mass=m, origin=T, inertia=np.diag(np.asarray(model.body_inertia[b], dtype=float)))
+
+
+def _lowest_points(model, mujoco, data, g: int) -> list[np.ndarray]:
+    """Candidates for the lowest point of geom ``g`` in world coordinates at the model pose: both
+    ends of a capsule or cylinder, every corner of a box (none for planes and height fields)."""
+    G = mujoco.mjtGeom
+    t = int(model.geom_type[g])
+    p = data.geom_xpos[g].copy()
+    R = data.geom_xmat[g].reshape(3, 3)
+    s = model.geom_size[g]
+    down = np.array([0.0, 0.0, 1.0])
+    if t in (int(G.mjGEOM_PLANE), int(G.mjGEOM_HFIELD)):
+        return []
+    if t == int(G.mjGEOM_SPHERE):
+        return [p - s[0] * down]
+    if t in (int(G.mjGEOM_CAPSULE), int(G.mjGEOM_CYLINDER)):
+        return [p + R[:, 2] * s[1] - s[0] * down, p - R[:, 2] * s[1] - s[0] * down]
+    if t == int(G.mjGEOM_ELLIPSOID):
+        A = R @ np.diag(np.asarray(s) ** 2) @ R.T
+        return [p - A[:, 2] / math.sqrt(A[2, 2])]
+    if t == int(G.mjGEOM_BOX):
+        return [p + R @ (np.array([sx, sy, sz]) * s) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    return [p - float(model.geom_rbound[g]) * down]
+
+
+def _guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree):
+    """Leaf bodies below the root: the lowest point of their geoms (collision geoms where they have
+    any), kept where it is within a quarter of the way from the lowest such point up to the COM."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cands = []
+    for b in subtree(rb):
+        if b == rb or kids.get(b):
+            continue
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == b]
+        solid = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
+        pts = [pt for g in (solid or geoms) for pt in _lowest_points(model, mujoco, data, g)]
+        if not pts:
+            continue
+        body_pos = data.xpos[b]
+        low = min(pt[2] for pt in pts)
+        # ties (a horizontal capsule): the point farthest from the body's own frame, the limb's end
+        pt = max((q for q in pts if q[2] <= low + 1e-9 * max(1.0, abs(low))), key=lambda q: float(np.linalg.norm(q - body_pos)))
+        Tw = _T(data.xpos[b], data.xmat[b].reshape(3, 3)) @ offset[b]
+        local = np.linalg.inv(Tw) @ np.append(pt, 1.0)
+        cands.append((bnames[b], tuple(float(x) for x in local[:3]), float(pt[2])))
+    if not cands:
+        return []
+    z_com = float(data.subtree_com[rb][2])
+    z_min = min(c[2] for c in cands)
+    if z_min >= z_com - 1e-6:
+        return []
+    limit = z_min + 0.25 * (z_com - z_min)
+    return [(l, p) for l, p, z in cands if z <= limit]
