@@ -56,9 +56,10 @@ HOPPER = """
 </mujoco>
 """
 
-# walker: planar root in the other order (z, x, y), two legs, a spherical torso end
+# walker: planar root in the other order (z, x, y), two legs, box feet, ranges in radians
 WALKER = """
 <mujoco model="walker">
+  <compiler angle="radian"/>
   <default><geom density="1000"/><joint armature="0"/></default>
   <worldbody>
     <body name="torso" pos="0 0 0.8">
