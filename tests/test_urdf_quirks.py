@@ -146,3 +146,27 @@ def test_info_prints_one_warning_line_each(tmp_path, capsys):
     warn = [l for l in out.splitlines() if l.strip().startswith("warning:")]
     for needle in ("link 'base'", "link 'camera'", "zero mass but a non-zero inertia", "link 'imu'"):
         assert sum(needle in l for l in warn) == 1, (needle, warn)
+
+
+@pytest.mark.parametrize("name", ["canine", "humanoid", "quad3d"])
+def test_the_regularity_check_uses_the_true_mass_matrix(name):
+    # urdf_io's own composite-rigid-body mass matrix at the zero pose equals the planner's
+    from pathlib import Path
+
+    from planner.dynamics import build_dynamics
+    from urdf_io import load_character
+    from urdf_io.inertia import mass_matrix
+
+    data = Path(__file__).parent / "data"
+    m = load_character(data / "quad3d.toml" if name == "quad3d" else name)
+    world = {m.base.name: np.eye(4)}
+    for j in m.joints:
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = np.asarray(j.origin_rot), j.origin_pos
+        world[j.child] = world[j.parent] @ T
+    M, _, _ = mass_matrix(m.bodies, m.joints, world)
+    d = build_dynamics(m, "3d")
+    order = {"base_roll": 0, "base_pitch": 1, "base_yaw": 2, "base_x": 3, "base_y": 4, "base_z": 5}
+    idx = [order.get(n, 6 + m.joint_names.index(n) if n in m.joint_names else -1) for n in d.layout.q_names]
+    Mp = np.array(d.mass_matrix(np.zeros(d.layout.nq)))
+    assert np.abs(M[np.ix_(idx, idx)] - Mp).max() <= 1e-10 * np.abs(Mp).max()

@@ -75,32 +75,48 @@ def spatial_inertia(mass: float, com_w, inertia_w) -> np.ndarray:
 BASE_COORDS = ("base roll", "base pitch", "base yaw", "base x", "base y", "base z")
 
 
-def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10):
-    """The floating-base mass matrix at the zero pose (base at the world origin): None if it is regular
-    (smallest eigenvalue of the diagonally scaled matrix above ``rel``), else (coordinate names that
-    the null motion uses, body names it moves). ``world``: body name -> 4x4 pose at the zero pose."""
+def mass_matrix(bodies, joints, world: dict[str, np.ndarray]):
+    """The floating-base mass matrix at the zero pose (base at the world origin), by composite rigid
+    bodies (O(n x depth)). Coordinates: BASE_COORDS (rotation about, and velocity of, the base
+    origin, world axes), then the joints. Returns (M, motion subspaces S 6 x n, ancestor columns of
+    each body). ``world``: body name -> 4x4 pose at the zero pose."""
     n = 6 + len(joints)
-    names = list(BASE_COORDS) + [j.name for j in joints]
-    cols: dict[str, list[tuple[int, np.ndarray]]] = {}
+    S = np.zeros((6, n))
+    S[:, :6] = np.eye(6)
     base = bodies[0].name
-    cols[base] = [(i, np.eye(6)[i]) for i in range(6)]
+    own = {base: list(range(6))}
+    anc: dict[str, list[int]] = {base: list(range(6))}
+    parent = {}
     for k, j in enumerate(joints):
         T = world[j.child]
         a = T[:3, :3] @ np.asarray(j.axis, dtype=float)
-        p = T[:3, 3]
-        s = np.concatenate([np.zeros(3), a]) if j.type == "prismatic" else np.concatenate([a, np.cross(p, a)])
-        cols[j.child] = cols[j.parent] + [(6 + k, s)]
-    M = np.zeros((n, n))
-    Js = {}
+        S[:, 6 + k] = np.concatenate([np.zeros(3), a]) if j.type == "prismatic" else np.concatenate([a, np.cross(T[:3, 3], a)])
+        own[j.child] = [6 + k]
+        anc[j.child] = anc[j.parent] + [6 + k]
+        parent[j.child] = j.parent
+    Ic = {}
     for b in bodies:
         T = world[b.name]
         R = T[:3, :3]
-        Phi = spatial_inertia(b.mass, T[:3, 3] + R @ np.asarray(b.com), R @ np.asarray(b.inertia) @ R.T)
-        J = np.zeros((6, n))
-        for i, s in cols[b.name]:
-            J[:, i] = s
-        Js[b.name] = J
-        M += J.T @ Phi @ J
+        Ic[b.name] = spatial_inertia(b.mass, T[:3, 3] + R @ np.asarray(b.com), R @ np.asarray(b.inertia) @ R.T)
+    for b in reversed(bodies[1:]):  # topological order: children after parents
+        Ic[parent[b.name]] = Ic[parent[b.name]] + Ic[b.name]
+    M = np.zeros((n, n))
+    for b in bodies:
+        F = Ic[b.name] @ S[:, own[b.name]]
+        block = S[:, anc[b.name]].T @ F          # rows: ancestors (and own), columns: own
+        M[np.ix_(anc[b.name], own[b.name])] = block
+        M[np.ix_(own[b.name], anc[b.name])] = block.T
+    return M, S, anc
+
+
+def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10):
+    """None if the mass matrix at the zero pose is regular (smallest eigenvalue of the diagonally
+    scaled matrix above ``rel``), else (coordinate names that the null motion uses, body names it
+    moves)."""
+    M, S, anc = mass_matrix(bodies, joints, world)
+    n = M.shape[0]
+    names = list(BASE_COORDS) + [j.name for j in joints]
     diag = np.clip(np.diag(M), 0.0, None)
     dead = diag <= 1e-14 * diag.max()  # a coordinate that moves nothing (round-off aside)
     d = np.sqrt(diag)
@@ -114,5 +130,5 @@ def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10
         v = V[:, 0] / d
         v /= np.max(np.abs(v))
     coords = [names[i] for i in range(n) if abs(v[i]) > 0.05]
-    moved = [b.name for b in bodies if np.linalg.norm(Js[b.name] @ v) > 1e-9]
+    moved = [b.name for b in bodies if np.linalg.norm(S[:, anc[b.name]] @ v[anc[b.name]]) > 1e-9]
     return coords, moved
