@@ -123,9 +123,14 @@ def null_motion(bodies, joints, world: dict[str, np.ndarray], rel: float = 1e-10
     if np.any(dead):
         v = dead.astype(float)
     else:
-        Ms = M / np.outer(d, d)
-        ev, V = np.linalg.eigh(0.5 * (Ms + Ms.T))
-        if ev[0] > rel:
+        Ms = 0.5 * (M + M.T) / np.outer(d, d)
+        try:  # regular iff Ms - rel I is positive definite: one Cholesky, far cheaper than eigh
+            np.linalg.cholesky(Ms - rel * np.eye(n))
+            return None
+        except np.linalg.LinAlgError:
+            pass
+        ev, V = np.linalg.eigh(Ms)
+        if ev[0] > rel:  # pragma: no cover - Cholesky's own round-off at the threshold
             return None
         v = V[:, 0] / d
         v /= np.max(np.abs(v))
