@@ -20,10 +20,10 @@ def inertia(a, b, c, ab=0, ac=0, bc=0):
     return f'ixx="{a}" ixy="{ab}" ixz="{ac}" iyy="{b}" iyz="{bc}" izz="{c}"'
 
 
-def leg(side, y, parent="trunk", foot=None):
+def leg(side, y, parent="trunk", foot=None, x=0.15):
     """Hip (pitch) and knee of one leg hanging from ``parent``; ``foot`` (a link string) fixed at its end."""
     parts = [link(f"{side}_thigh", mass="0.8", xyz="0 0 -0.1", inertia=DIAG.format(3e-3, 3e-3, 5e-4)),
-             joint(f"{side}_hip", parent, f"{side}_thigh", xyz=f"0.15 {y} 0"),
+             joint(f"{side}_hip", parent, f"{side}_thigh", xyz=f"{x} {y} 0"),
              link(f"{side}_calf", mass="0.2", xyz="0 0 -0.1", inertia=DIAG.format(1e-3, 1e-3, 1e-4)),
              joint(f"{side}_knee", f"{side}_thigh", f"{side}_calf", xyz="0 0 -0.2",
                    limit='<limit lower="-2.7" upper="-0.9" effort="20" velocity="20"/>')]
@@ -170,3 +170,28 @@ def test_the_regularity_check_uses_the_true_mass_matrix(name):
     idx = [order.get(n, 6 + m.joint_names.index(n) if n in m.joint_names else -1) for n in d.layout.q_names]
     Mp = np.array(d.mass_matrix(np.zeros(d.layout.nq)))
     assert np.abs(M[np.ix_(idx, idx)] - Mp).max() <= 1e-10 * np.abs(Mp).max()
+
+
+def quirky_quadruped() -> str:
+    """Every accepted quirk in one bare URDF of a quadruped: a dummy root, a camera, an IMU point mass,
+    zero-mass feet with inertia."""
+    dummy = link("base", mass="1e-6", inertia=inertia(1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6))
+    cam = link("camera", mass="0.2", inertia=DIAG.format(1e-4, 1e-4, 4e-4))
+    imu = link("imu", mass="0.05", inertia=DIAG.format(0, 0, 0))
+    foot = lambda s: link(f"{s}_foot", mass="0", inertia=DIAG.format(1e-6, 1e-6, 1e-6))
+    legs = [p for s, x, y in (("FL", 0.2, 0.1), ("FR", 0.2, -0.1), ("HL", -0.2, 0.1), ("HR", -0.2, -0.1))
+            for p in leg(s, y, foot=foot(s), x=x)]
+    return robot(dummy, TRUNK, joint("floating_base", "base", "trunk", type="fixed"),
+                 cam, joint("camera_mount", "trunk", "camera", type="fixed", xyz="0.3 0 0.1"),
+                 imu, joint("imu_joint", "trunk", "imu", type="fixed"), *legs, name="quirky")
+
+
+@pytest.mark.slow
+def test_a_quirky_bare_urdf_plans_a_short_distance(tmp_path):
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+
+    m = load_urdf(write(tmp_path, quirky_quadruped()))
+    assert sorted(c.name for c in m.contacts) == ["FL_foot", "FR_foot", "HL_foot", "HR_foot"]
+    r = plan(m, PlanSettings(nodes=30, distance=0.5), tmp_path / "out", quiet=True)
+    assert r.converged, r.report["status"]
