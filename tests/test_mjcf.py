@@ -56,7 +56,8 @@ HOPPER = """
 </mujoco>
 """
 
-# walker: planar root in the other order (z, x, y), two legs, box feet, ranges in radians
+# walker: planar root in the other order (z, x, y), two legs, box feet, ranges in radians, a knee
+# drawn bent (ref)
 WALKER = """
 <mujoco model="walker">
   <compiler angle="radian"/>
@@ -84,7 +85,7 @@ WALKER = """
         <joint name="l_hip" type="hinge" axis="0 1 0" range="-2 0.7"/>
         <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.04"/>
         <body name="l_leg" pos="0 0 -0.3">
-          <joint name="l_knee" type="hinge" axis="0 1 0" range="0 2.5"/>
+          <joint name="l_knee" type="hinge" axis="0 1 0" range="0 2.5" ref="0.3"/>
           <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.035"/>
           <body name="l_foot" pos="0 0 -0.3">
             <joint name="l_ankle" type="hinge" axis="0 1 0" range="-0.7 0.7"/>
@@ -178,6 +179,17 @@ def test_planar_hopper_loads_with_compiled_masses_ranges_and_efforts(tmp_path):
     assert any("planar root" in w for w in m.warnings)
 
 
+def test_walker_ref_shifts_the_range_to_the_model_pose(tmp_path):
+    m = load_character(write(tmp_path, WALKER, "walker.xml"))
+    model = compile_mj(WALKER)
+    assert m.total_mass == pytest.approx(float(model.body_mass.sum()), rel=1e-12)
+    assert m.joint_names == tuple(moving_joint_names(model, {"rootx", "rootz", "rooty"}))
+    j = {x.name: x for x in m.joints}
+    assert (j["l_knee"].lower, j["l_knee"].upper) == pytest.approx((-0.3, 2.2))
+    assert (j["r_knee"].lower, j["r_knee"].upper) == pytest.approx((0.0, 2.5))
+    assert any("ref" in w and "l_knee (+0.3)" in w for w in m.warnings)
+
+
 def test_free_ant_loads_and_merges_its_weld(tmp_path):
     m = load_character(write(tmp_path, ANT, "ant.xml"))
     model = compile_mj(ANT)
@@ -189,7 +201,6 @@ def test_free_ant_loads_and_merges_its_weld(tmp_path):
     assert knee.effort == pytest.approx(12.0)                           # actuatorfrcrange
     assert knee.lower == pytest.approx(math.radians(20))
     assert any("free joint 'root'" in w for w in m.warnings)
-    assert any("fl_knee" in w and "no effort limit" not in w for w in m.warnings) or True
 
 
 # --- dynamics against MuJoCo -----------------------------------------------------------------
@@ -213,7 +224,10 @@ def _compare(morph, mode, model, rng, trials=4):
         data.qvel[dof] = qd
         mujoco.mj_forward(model, data)
         full = np.zeros((model.nv, model.nv))
-        mujoco.mj_fullM(model, full, data.qM) if mujoco.__version__ < "3.3" else mujoco.mj_fullM(model, data, full)
+        try:
+            mujoco.mj_fullM(model, data, full)      # MuJoCo >= 3.3: (m, d, dst)
+        except TypeError:  # pragma: no cover - older MuJoCo
+            mujoco.mj_fullM(model, full, data.qM)
         M_mj = full[np.ix_(dof, dof)]
         M = np.array(d.mass_matrix(q))
         assert np.abs(M - M_mj).max() <= 1e-8 * np.abs(M_mj).max(), (morph.name, mode, "M")
