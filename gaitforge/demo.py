@@ -2,9 +2,11 @@
 
 1. load the Finger Runner and print its model; 2. plan the method's task (8 m from rest, 150 nodes);
 3. plan a loopable gait cycle within its servos' limits (the 8 m sprint needs more torque and speed
-than Dynamixel servos have, and pre-flight would rightly refuse it); 4. resample that cycle to a 100 Hz
-schedule, looped three times; 5. play it on an emulated Dynamixel bus (the real dynamixel_sdk over a
-pseudo-terminal) and print the playback summary.
+than Dynamixel servos have, and pre-flight would rightly refuse it), with its feedback law; 4. verify
+that cycle in MuJoCo under its feedback law, also with model error (masses +-10%, friction, weaker
+motors, a push): the demo stops if it does not verify; 5. animate it beside its MuJoCo replay (GIF);
+6. resample it to a 100 Hz schedule, looped three times; 7. play it on an emulated Dynamixel bus (the
+real dynamixel_sdk over a pseudo-terminal) and print the playback summary.
 """
 from __future__ import annotations
 
@@ -25,6 +27,10 @@ def main(argv: list[str] | None = None) -> int:
         ("plan: the method's task (8 m from rest, 150 nodes)", ["plan", name, "--out", str(out / "reach")]),
         ("plan: a loopable gait cycle within the servos' torque and speed limits",
          ["plan", name, "--cycle", "--speed", "0.4", "--servos", servos, "--out", str(out / "cycle")]),
+        ("verify: the cycle in MuJoCo under its feedback law, also with model error",
+         ["verify", str(out / "cycle"), "--perturb", "--json", str(out / "cycle" / "verify.json")]),
+        ("animate: the cycle beside its MuJoCo replay",
+         ["animate", str(out / "cycle"), "--replay", "--out", str(out / "cycle" / "animation.gif"), "--quiet"]),
         ("schedule: 100 Hz, the cycle looped 3 times",
          ["schedule", str(out / "cycle" / "trajectory.npz"), "--rate", "100", "--loops", "3",
           "--out", str(out / "schedule.csv")]),

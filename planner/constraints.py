@@ -136,3 +136,17 @@ def periodic_rows(Q, QD, T, q_names, speed: float) -> list[Row]:
         rows.append(("periodic", Q[N, i] - Q[0, i] - (speed * T if n == "base_x" else 0), 0.0, 0.0))
     rows.append(("periodic", (QD[N, :] - QD[0, :]).T, 0.0, 0.0))
     return rows
+
+
+def loading_rate_rows(FN, H, hm: float, rate: float, cyclic: bool) -> list[Row]:
+    """Each contact's normal force changes by at most ``rate`` body weights per second between steps:
+    |fn[k+1] - fn[k]| <= rate hm (h[k] + h[k+1]) / 2 (linear rows). Feet load and unload over
+    several steps, as animals' do, so a foot that touches down a little late misses little force."""
+    N = FN.shape[0]
+    pairs = [(k, k + 1) for k in range(N - 1)] + ([(N - 1, 0)] if cyclic else [])
+    rows: list[Row] = []
+    for a, b in pairs:
+        allow = rate * hm * 0.5 * (H[a] + H[b])
+        d = FN[b, :] - FN[a, :]
+        rows += [("loading_rate", (d - allow).T, -np.inf, 0.0), ("loading_rate", (-d - allow).T, -np.inf, 0.0)]
+    return rows

@@ -27,6 +27,7 @@ from planner.trajectory import Trajectory
 from planner.transcription import Transcription, get_transcription
 
 LOADED = 0.02          # body weights: a contact carrying more than this is pinned in the linearisation
+SETTLED = True         # ... from its second loaded step on: at touch-down the law must not count on it
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,8 @@ class LQRWeights:
     rate_scale: float = 0.5        # ... these rates, in the position units per sqrt(L/g)
     base_x_weight: float = 0.1     # the forward position matters less than posture
     r_weight: float = 1.0          # torque weight: (tau / tau_max)^2 against a unit state cost
+    foot_scale: float = 0.01       # contact-point height error (in L) that costs as much as a unit above:
+                                   # where a foot is decides when it touches the ground
     terminal: float = 10.0         # terminal state weight, in stage weights (reach tasks)
     periods: int = 4               # loopable cycles: backward passes over the period
 
@@ -111,9 +114,13 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
     A = np.zeros((N, nx, nx))
     B = np.zeros((N, nx, nj))
     worst = 0.0
+    loaded = Fw[:, 2, :] / mg > LOADED                        # N x nc
     for k in range(N):
         Fz = Fw[k, 2, :] / mg
-        pin = (Fz > LOADED).astype(float)
+        pin = loaded[k].copy()
+        if SETTLED and k > 0:
+            pin &= loaded[k - 1]
+        pin = pin.astype(float)
         lam = np.zeros((d, nc))
         lam[0] = Fw[k, 0] / mg
         if traj.mode == "3d":
@@ -153,16 +160,24 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
     N = traj.n_intervals
     dt = np.diff(traj.t)
     T = float(traj.t[-1])
+    # contact heights: Q_k += J_z^T J_z / (foot_scale L)^2 at node k (J_z the rows of the contacts' z)
+    nc = len(traj.contact_names)
+    Qn = np.repeat(Q[None], N + 1, axis=0)
+    if nc and weights.foot_scale:
+        q = traj.q[:, cols]
+        for k in range(N + 1):
+            Jz = np.array(dyn.contact_jac(q[k]))[2::3, :]
+            Qn[k, :nq, :nq] += Jz.T @ Jz / (weights.foot_scale * length) ** 2
     K = np.zeros((N, nj, 2 * nq))
     passes = weights.periods if traj.task == "cycle" else 1
-    P = Q * weights.terminal if traj.task != "cycle" else Q
+    P = Qn[N] * weights.terminal if traj.task != "cycle" else Qn[N]
     for _ in range(passes):
         for k in range(N - 1, -1, -1):
             Ak, Bk = lin.A[k], lin.B[k]
             w = dt[k] / T * N          # stage weights in units of the mean step
             S = R * w + Bk.T @ P @ Bk
             Kk = -np.linalg.solve(S, Bk.T @ P @ Ak)
-            P = Q * w + Ak.T @ P @ (Ak + Bk @ Kk)
+            P = Qn[k] * w + Ak.T @ P @ (Ak + Bk @ Kk)
             P = 0.5 * (P + P.T)
             K[k] = Kk
     x_names = tuple(lay.q_names) + tuple(f"{n}.vel" for n in lay.q_names)

@@ -25,7 +25,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from planner.constraints import INTERVAL_FAMILIES, IntervalSymbols, periodic_rows
+from planner.constraints import INTERVAL_FAMILIES, IntervalSymbols, loading_rate_rows, periodic_rows
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
 from planner.transcription import Transcription, get_transcription
@@ -341,8 +341,11 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     # ---- rows outside the intervals: the task's ----------------------------------------------------
     T = s.hm * ca.sum1(H)
     row = N * n_k
-    if s.task == "cycle":
-        for name, expr, lo, hi in periodic_rows(Q, QD, T, lay.q_names, s.speed):
+    task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed) if s.task == "cycle" else []
+    if s.max_loading_rate is not None and nc:
+        task_rows += loading_rate_rows(mat("fn"), H, s.hm, s.max_loading_rate, cyclic=s.task == "cycle")
+    if task_rows:
+        for name, expr, lo, hi in task_rows:
             expr = ca.vec(expr)
             n = int(expr.shape[0])
             g.append(expr)
@@ -355,8 +358,13 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     energy = sum(ca.sumsqr(tau_dm * U[k, :].T) * H[k] * s.hm for k in range(N))
     reg = sum(ca.sumsqr(U[k, :]) for k in range(N)) / N
     smooth = sum(ca.sumsqr(U[k + 1, :] - U[k, :]) for k in range(N - 1)) / N if s.smooth_weight else 0
+    # loads spread over time and feet: the mean square normal force (body weights^2). Carrying the body
+    # weight on average, it is least when stances are long and forces even, as in animals' walks and
+    # trots, instead of brief hops at the force limit
+    FNm = mat("fn")
+    grf = sum(ca.sumsqr(FNm[k, :]) for k in range(N)) / N if (s.grf_weight and nc) else 0
     eps = w[V.slice("eps")][0]
-    f = s.eps_weight * eps + s.reg_weight * reg + s.smooth_weight * smooth
+    f = s.eps_weight * eps + s.reg_weight * reg + s.smooth_weight * smooth + s.grf_weight * grf
 
     lb, ub = variable_bounds(m, dyn, s, V, q_init)
     return NLP(settings=s, dyn=dyn, scales=sc, vars=V, w=w, f=f, g=ca.vertcat(*g),

@@ -35,6 +35,7 @@ class PlanSettings:
     integrator: str = "radau3"             # a name of planner.transcription.TRANSCRIPTIONS
     coarse_integrator: str | None = "backward"   # the coarse stage's transcription (None: as the fine one)
     max_grf: float | None = 3.0            # body weights: peak normal force of any one contact (None: 20)
+    max_loading_rate: float | None = 50.0  # body weights per second: how fast a contact's force may change
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom
@@ -53,6 +54,7 @@ class PlanSettings:
     mumps_pivot_order: int = 6
     eps_weight: float = 1e3
     reg_weight: float = 1e-3
+    grf_weight: float = 0.01               # weight of the mean square normal force (body weights^2)
     smooth_weight: float = 0.0             # weight of sum (u[k+1] - u[k])^2 / N: less torque chatter
     no_slide: bool = False                 # loaded feet must not slide: F_z x slip speed <= eps as well
     verbose: bool = False
@@ -74,6 +76,8 @@ class PlanSettings:
                 bad(name, "must be one of " + ", ".join(TRANSCRIPTIONS))
         if not (math.isfinite(self.effort_fraction) and 0 < self.effort_fraction <= 1):
             bad("effort_fraction", "must be in (0, 1]")
+        if self.max_loading_rate is not None and not (math.isfinite(self.max_loading_rate) and self.max_loading_rate > 0):
+            bad("max_loading_rate", "must be a positive number of body weights per second")
         if self.max_grf is not None and not (math.isfinite(self.max_grf) and self.max_grf > 0):
             bad("max_grf", "must be a positive number of body weights")
         if not (isinstance(self.nodes, int) and 4 <= self.nodes <= 5000):
@@ -100,7 +104,7 @@ class PlanSettings:
                 bad(name, "must be a positive number")
         if not (isinstance(self.max_iter, int) and self.max_iter >= 0):
             bad("max_iter", "must be a non-negative integer")
-        for name in ("smooth_weight", "reg_weight", "eps_weight"):
+        for name in ("smooth_weight", "reg_weight", "eps_weight", "grf_weight"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 bad(name, "must be a non-negative number")
