@@ -76,8 +76,8 @@ def random_creature(rng: np.random.Generator, idx: int):
     return m, {"legs": n_legs, "segments": n_seg, "mass_kg": total_m, "leg_m": leg_len}
 
 
-def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True, integrator: str = "backward",
-        hm: float = 0.02) -> list[dict]:
+def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
+        integrator: str = PlanSettings.integrator, hm: float = 0.02) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     try:
@@ -98,7 +98,10 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True, in
                 r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator), folder / "plan",
                          quiet=True)
                 row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
-                           solve_s=time.perf_counter() - t0)
+                           solve_s=time.perf_counter() - t0,
+                           step_err_p90=r.report["step_accuracy"]["joint_error_rad"]["p90"],
+                           peak_grf_bw=r.report["loads"]["peak_normal_bw"],
+                           airborne=r.report["loads"]["airborne_fraction"])
                 if not r.converged:
                     bad = [k for k, ok in r.report["within_tolerance"].items() if not ok]
                     row["cause"] = r.status if not bad else "residual: " + ",".join(bad)
@@ -115,14 +118,17 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True, in
 
 
 def _verify(m, plan_dir: Path) -> dict:
+    from planner.gains import Gains
     from planner.trajectory import Trajectory, load_report
     from sim_playback.replay import verify
 
     try:
-        rep = verify(Trajectory.load(plan_dir / "trajectory.npz"), m, load_report(plan_dir / "trajectory.npz"))
+        gains = Gains.load(plan_dir / "gains.npz") if (plan_dir / "gains.npz").exists() else None
+        rep = verify(Trajectory.load(plan_dir / "trajectory.npz"), m, load_report(plan_dir / "trajectory.npz"),
+                     gains=gains)
         loc = rep.local.summary()
-        return {"verified": bool(rep.verifies), "verify_cause": ",".join(rep.failed),
-                "replay_distance_pct": 100 * rep.pd.distance_ratio, "locally_consistent": rep.locally_consistent,
+        return {"verified": bool(rep.verifies), "verify_cause": ",".join(rep.failed), "control": rep.control,
+                "replay_distance_pct": 100 * rep.replay.distance_ratio, "locally_consistent": rep.locally_consistent,
                 "local_base_err_L": loc.get("base_error_per_L", {}).get("median", float("nan")),
                 "local_joint_err_rad": loc.get("joint_error", {}).get("median", float("nan"))}
     except Exception as e:  # report, never hide
@@ -130,7 +136,7 @@ def _verify(m, plan_dir: Path) -> dict:
 
 
 COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "converged", "iterations", "solve_s",
-           "verified", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
+           "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
            "verify_cause", "cause"]
 
 
@@ -140,7 +146,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--nodes", type=int, default=60)
     ap.add_argument("--hm", type=float, default=0.02)
-    ap.add_argument("--integrator", default="backward")
+    ap.add_argument("--integrator", default=PlanSettings.integrator)
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
     rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm)
@@ -151,7 +157,7 @@ def main(argv=None):
     if ver:
         nv = sum(r["verified"] for r in ver)
         nl = sum(bool(r.get("locally_consistent")) for r in ver)
-        notes += (f"Verified in MuJoCo (of the converged): {nv}/{len(ver)}.\n"
+        notes += (f"Verified in MuJoCo under each plan's feedback law (of the converged): {nv}/{len(ver)}.\n"
                   f"Locally consistent in MuJoCo (residuals, and replays of 5 plan steps restarted from the plan's own states "
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:

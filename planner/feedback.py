@@ -6,6 +6,8 @@ the interval's contacts as the plan has them: a contact loaded in the plan (norm
 ``LOADED`` body weights) ends the step with its planned velocity (zero when it sticks), as in
 velocity-level time stepping (an inelastic contact: an error in its position persists, one in its
 velocity is absorbed), and its force becomes an unknown; the others keep their planned (zero) force.
+A contact is pinned from its second loaded step on: at touch-down a foot a millimetre late in the
+real world carries no force yet, and a law that counted on it would swing the leg instead.
 The implicit function theorem on G(z; x_k, u_k) = 0, z = (x_k+1, stage accelerations, contact
 forces), gives A_k = dx_k+1/dx_k and B_k = dx_k+1/du_k exactly from CasADi's Jacobians; a backward
 Riccati recursion gives the gains (for a loopable cycle, iterated over periods until periodic).
@@ -91,6 +93,15 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
     return ca.Function("lin", [z, x, tau, p], [G, ca.jacobian(G, z), ca.jacobian(G, x), ca.jacobian(G, tau)]), ne, d
 
 
+def pinned_contacts(traj: Trajectory) -> np.ndarray:
+    """(N, nc) bool: the contacts the linearisation of each step pins (see the module docstring)."""
+    loaded = traj.contact_force[:, :, 2] / (traj.mass * GRAVITY) > LOADED
+    pins = loaded.copy()
+    if SETTLED:
+        pins[1:] &= loaded[:-1]
+    return pins
+
+
 def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -> Linearisation:
     """A_k, B_k of every step of ``traj`` under its own transcription (see the module docstring)."""
     from planner.nlp import row_scales
@@ -114,13 +125,10 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
     A = np.zeros((N, nx, nx))
     B = np.zeros((N, nx, nj))
     worst = 0.0
-    loaded = Fw[:, 2, :] / mg > LOADED                        # N x nc
+    pins = pinned_contacts(traj)
     for k in range(N):
         Fz = Fw[k, 2, :] / mg
-        pin = loaded[k].copy()
-        if SETTLED and k > 0:
-            pin &= loaded[k - 1]
-        pin = pin.astype(float)
+        pin = pins[k].astype(float)
         lam = np.zeros((d, nc))
         lam[0] = Fw[k, 0] / mg
         if traj.mode == "3d":

@@ -35,7 +35,7 @@ class PlanSettings:
     integrator: str = "radau3"             # a name of planner.transcription.TRANSCRIPTIONS
     coarse_integrator: str | None = "backward"   # the coarse stage's transcription (None: as the fine one)
     max_grf: float | None = 3.0            # body weights: peak normal force of any one contact (None: 20)
-    max_loading_rate: float | None = 50.0  # body weights per second: how fast a contact's force may change
+    max_loading_rate: float | None = None  # body weights per second: how fast a contact's force may change
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom
@@ -54,7 +54,7 @@ class PlanSettings:
     mumps_pivot_order: int = 6
     eps_weight: float = 1e3
     reg_weight: float = 1e-3
-    grf_weight: float = 0.01               # weight of the mean square normal force (body weights^2)
+    grf_weight: float = 0.0                # weight of the mean square normal force (body weights^2)
     smooth_weight: float = 0.0             # weight of sum (u[k+1] - u[k])^2 / N: less torque chatter
     no_slide: bool = False                 # loaded feet must not slide: F_z x slip speed <= eps as well
     verbose: bool = False

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from planner.dynamics import get_dynamics
-from planner.feedback import LOADED, _symbolic_step, linearise
+from planner.feedback import _symbolic_step, linearise, pinned_contacts
 from planner.gains import Gains
 from planner.nlp import row_scales
 from planner.plan import plan
@@ -70,8 +70,9 @@ def test_linearisation_is_the_derivative_of_the_plans_own_step(planned):
     Fw = np.transpose(tr.contact_force, (0, 2, 1))
     E = stage_accelerations(dyn, trans, q, qd, tr.tau[:, jc], Fw, np.diff(tr.t), L)
     checked = 0
+    pins = pinned_contacts(tr)
     for k in range(tr.n_intervals):
-        pin = (Fw[k, 2] / mg > LOADED).astype(float)
+        pin = pins[k].astype(float)
         if k % 4 and not pin.any():
             continue
         lam = np.zeros((d, nc))

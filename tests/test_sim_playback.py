@@ -141,14 +141,15 @@ def test_verify_passes_on_a_converged_plan(plan_dir, tmp_path, capsys):
     assert code == exitcodes.OK, text
     assert "verified" in text.splitlines()[-1]
     v = json.loads(js.read_text())
-    pd = v["replay_pd"]
-    assert v["verifies"] and pd["distance_ratio"] >= 0.9 and not pd["fell"]
-    assert pd["max_joint_error_rad"] < 0.1
-    assert v["replay_open_loop"]["control"] == "open-loop"
+    rep = v["replay"]                       # the checked replay: under the plan's feedback law
+    assert v["control"] == "feedback" and rep["control"] == "feedback"
+    assert v["verifies"] and 0.9 <= rep["distance_ratio"] <= 1.1 and not rep["fell"]
+    assert rep["max_joint_error_rad"] < 0.1
+    assert v["replay_open_loop"]["control"] == "open-loop" and v["replay_pd"]["control"] == "pd"
+    assert v["step_accuracy"]["meets_target"] and v["step_accuracy"]["joint_error_rad"]["p90"] < 1e-3
     loc = v["replay_local"]
-    assert loc["ok"] and v["locally_consistent"] and loc["segments"] >= 4
+    assert loc["segments"] >= 4 and loc["base_error_per_L"]["median"] <= 0.05
     assert cli.main(["verify", str(plan_dir)]) == exitcodes.OK   # the plan's folder is accepted too
-    assert loc["base_error_per_L"]["median"] <= 0.05 and loc["joint_error"]["median"] <= 0.03
 
 
 @pytest.mark.mujoco

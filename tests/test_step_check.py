@@ -70,7 +70,10 @@ def small_plan(tmp_path_factory):
     from planner.settings import PlanSettings
 
     out = tmp_path_factory.mktemp("fr_step")
-    res = plan(load_character("finger_runner"), PlanSettings(nodes=30, distance=0.5), out, quiet=True)
+    # backward Euler: its steps are off continuous time by 1e-3-1e-1 rad, far above the two engines'
+    # round-off, so the comparison means something (the default radau3's are ~1e-7)
+    res = plan(load_character("finger_runner"), PlanSettings(nodes=30, distance=0.5, integrator="backward"), out,
+               quiet=True)
     assert res.converged
     return out
 
