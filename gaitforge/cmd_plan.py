@@ -159,8 +159,11 @@ def run(args) -> int:
     if held and held["joints"]:
         worst = max(held["joints"].items(), key=lambda kv: kv[1]["peak_abs_torque_Nm"])
         print(f"  held joints (out of the plane, full 3D inverse dynamics): largest {worst[0]} "
-              f"{worst[1]['peak_abs_torque_Nm']:.3g} N m"
-              + (f"; OVER the limit: {', '.join(held['over_limit'])}" if held["over_limit"] else ""))
+              f"{worst[1]['peak_abs_torque_Nm']:.3g} N m")
+        if held["over_limit"]:
+            print(f"{m.name}: WARNING: holding {', '.join(held['over_limit'])} still needs more torque than "
+                  "its limit" + (" (its servo's, derated)" if args.servos else "") + "; see report.json held_joints",
+                  file=sys.stderr)
     fb = rep.get("feedback")
     print(f"  wrote {out / 'trajectory.npz'}, {out / 'report.json'}"
           + (f" and the feedback law {out / 'gains.npz'}" if fb else ""))

@@ -332,7 +332,9 @@ def plan_physics(m: Morphology, traj: Trajectory, dyn: Dynamics, integrator: str
     out = {"step_accuracy": step_errors(traj, dyn).to_dict(per_step=False),
            "loads": contact_loads(traj).to_dict()}
     if traj.mode == "sagittal":
-        out["held_joints"] = held_torques(traj, m, integrator, limits=limits).to_dict()
+        held = held_torques(traj, m, integrator, limits=limits)
+        out["held_joints"] = held.to_dict()
+        out["held_joints_within_limits"] = not held.over_limit
     return out
 
 

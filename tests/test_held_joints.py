@@ -179,3 +179,29 @@ def test_a_real_sagittal_plan_its_own_equations_hold_and_the_held_joints_are_rep
     assert peak["LF_hip_roll"] < 1e-6                         # legs in their plane, feet below the hips
     assert peak["tail_joint"] > 1e-3                          # an oblique axis carries the tail's weight
     assert np.abs(traj.tau[:, traj.tau_names.index("tail_joint")]).max() == 0.0   # which the plan says is 0
+
+
+def test_plan_flags_a_held_joint_over_its_limit(tmp_path, capsys):
+    """`gaitforge plan` in sagittal mode reports what the joints it holds need, and warns when one of
+    them needs more than its limit (here the oblique tail, given a 0.05 N m motor)."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    from gaitforge.cli import main
+
+    data = Path(__file__).parent / "data"
+    shutil.copy(data / "quad3d.urdf", tmp_path / "quad3d.urdf")
+    text = (data / "quad3d.toml").read_text().replace('plane = "3d"', 'plane = "sagittal"')
+    (tmp_path / "quad.toml").write_text(text + "\n[joints.tail_joint]\neffort = 0.05\n")
+    out = tmp_path / "plan"
+    rc = main(["plan", str(tmp_path / "quad.toml"), "--nodes", "20", "--distance", "0.3", "--integrator", "backward",
+               "--out", str(out), "--quiet"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    rep = json.loads((out / "report.json").read_text())
+    held = rep["held_joints"]
+    assert held["joints"]["tail_joint"]["peak_abs_torque_Nm"] > 0.05
+    assert held["over_limit"] == ["tail_joint"] and rep["held_joints_within_limits"] is False
+    assert "WARNING: holding tail_joint still needs more torque than its limit" in cap.err
+    assert "held joints (out of the plane" in cap.out
