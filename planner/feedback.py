@@ -44,6 +44,7 @@ class LQRWeights:
     foot_scale: float = 0.01       # contact-point height error (in L) that costs as much as a unit above:
                                    # where a foot is decides when it touches the ground
     terminal: float = 10.0         # terminal state weight, in stage weights (reach tasks)
+    contact_compliance: float = 0.1  # sqrt(g L) of end velocity per body weight of force off the plan
     periods: int = 4               # loopable cycles: backward passes over the period
 
 
@@ -57,7 +58,7 @@ class Linearisation:
 
 
 def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: float, length: float,
-                   row_scale: np.ndarray):
+                   row_scale: np.ndarray, compliance: float):
     """The implicit step G(z, x_k, u, p) as a CasADi Function with its Jacobians, for a pinned-contact mask."""
     lay = dyn.layout
     nq, nj = lay.nq, lay.nj
@@ -71,6 +72,7 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
     Fp = ca.SX.sym("Fp", 3, nc)                # planned force of every contact, N
     pin = ca.SX.sym("pin", nc)                 # 1: pinned, 0: planned force kept
     vt = ca.SX.sym("vt", 3, nc)                # planned velocity of each contact point at node k+1
+    lam0 = ca.SX.sym("lam0", d, nc)            # planned force of the pinned contacts, body weights
     h = ca.SX.sym("dt")
     if mode == "3d":
         Fl = lam * mg
@@ -81,15 +83,18 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
     rows = [trans.integration(qk, vk, qk1, vk1, e, h, acc), trans.internal(qk, vk, e, h, acc)]
     rows += [inv * dyn.id_residual(st.q, st.v, st.a, tau, F) for st in trans.stages(qk, vk, qk1, vk1, e, h, acc)]
     # velocity-level contact (Stewart-Trinkle time stepping): a loaded contact ends the step moving as
-    # planned; an error in its position persists rather than being undone within one step
+    # planned; an error in its position persists rather than being undone within one step. The pin is
+    # compliant: a force off the plan's by 1 body weight lets the contact's end velocity differ by
+    # ``compliance`` sqrt(g L), a damper ground. Rigid pins on two feet at once left directions that
+    # are nearly uncontrollable, where the Riccati recursion asked for gains of 2000 N m per unit.
     dv = (dyn.contact_vel(qk1, vk1) - vt) / np.sqrt(GRAVITY * length)
-    pin_rows = dv if mode == "3d" else ca.vertcat(dv[0, :], dv[2, :])
+    pin_rows = (dv if mode == "3d" else ca.vertcat(dv[0, :], dv[2, :])) + compliance * (lam - lam0)
     # unpinned contacts: their multiplier rows read lam = 0, so the system stays square
     rows.append(ca.vec(pin_rows * ca.repmat(pin.T, d, 1) + lam * ca.repmat(1 - pin.T, d, 1)))
     G = ca.vertcat(*rows)
     z = ca.vertcat(qk1, vk1, e, ca.vec(lam))
     x = ca.vertcat(qk, vk)
-    p = ca.vertcat(ca.vec(Fp), pin, ca.vec(vt), h)
+    p = ca.vertcat(ca.vec(Fp), pin, ca.vec(vt), ca.vec(lam0), h)
     return ca.Function("lin", [z, x, tau, p], [G, ca.jacobian(G, z), ca.jacobian(G, x), ca.jacobian(G, tau)]), ne, d
 
 
@@ -102,7 +107,8 @@ def pinned_contacts(traj: Trajectory) -> np.ndarray:
     return pins
 
 
-def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -> Linearisation:
+def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
+              compliance: float = LQRWeights.contact_compliance) -> Linearisation:
     """A_k, B_k of every step of ``traj`` under its own transcription (see the module docstring)."""
     from planner.nlp import row_scales
     from planner.residuals import stage_accelerations
@@ -112,7 +118,7 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
     nq, nj, nc = lay.nq, lay.nj, len(traj.contact_names)
     mg = traj.mass * GRAVITY
     row_scale = row_scales(lay, dyn.sliders, mg, length)
-    fun, ne, d = _symbolic_step(dyn, trans, nc, traj.mode, mg, length, row_scale)
+    fun, ne, d = _symbolic_step(dyn, trans, nc, traj.mode, mg, length, row_scale, compliance)
     cols = layout_columns(traj, dyn)
     q, qd = traj.q[:, cols], traj.qd[:, cols]
     jc = [list(traj.tau_names).index(n) for n in lay.joint_names]
@@ -136,7 +142,7 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
         lam[-1] = Fz
         lam *= pin
         vt = np.array(dyn.contact_vel(q[k + 1], qd[k + 1]))
-        p = np.concatenate([Fw[k].T.ravel(), pin, vt.T.ravel(), [dt[k]]])
+        p = np.concatenate([Fw[k].T.ravel(), pin, vt.T.ravel(), lam.T.ravel(), [dt[k]]])
         z = np.concatenate([q[k + 1], qd[k + 1], E[:, k], lam.T.ravel()])
         G, Gz, Gx, Gu = (np.array(a) for a in fun(z, np.concatenate([q[k], qd[k]]), tau[k], p))
         worst = max(worst, float(np.abs(G).max()))
@@ -148,7 +154,7 @@ def linearise(traj: Trajectory, dyn: Dynamics, integrator: str, length: float) -
 def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
               weights: LQRWeights = LQRWeights()) -> tuple[Gains, Linearisation]:
     """The plan's feedback law (``planner.gains.Gains``) and the linearisation it came from."""
-    lin = linearise(traj, dyn, integrator, length)
+    lin = linearise(traj, dyn, integrator, length, weights.contact_compliance)
     lay = dyn.layout
     nq, nj = lay.nq, lay.nj
     cols = layout_columns(traj, dyn)

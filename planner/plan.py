@@ -156,6 +156,9 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
                        "eps": np.array([0.01])}, nlp)
 
 
+TIGHTEN = 0.5      # the fine stage's eps must end below this share of the complementarity tolerance
+
+
 def _guess(nlp: NLP, m: Morphology) -> dict:
     return gait_guess(nlp, m) if nlp.settings.guess == "gait" else default_guess(nlp)
 
@@ -245,6 +248,25 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s", quiet)
         status, success, x = of.status, of.success, of.x
         interrupted = of.interrupted or of.status == "Maximum_WallTime_Exceeded"
+        eps_cap = TIGHTEN * TOLERANCES["max_complementarity"]
+        if success and not interrupted and fine.vars.unpack(x)["eps"][0] > eps_cap:
+            # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
+            # larger collocation NLPs end at 1.2e-4 to 2e-3): bound eps below it and go on from there
+            eps1 = float(fine.vars.unpack(x)["eps"][0])
+            ubw = fine.ubw.copy()
+            ubw[fine.vars.slice("eps")] = eps_cap
+            _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; re-solving with eps bounded", quiet)
+            ot = solve(fine, np.clip(x, fine.lbw, ubw), ubw=ubw, log_path=logdir / "solver_tighten.log",
+                       label="tighten", mu_init=1e-5, stop=stop, deadline=deadline, quiet=quiet)
+            stages.append({"stage": "tighten", "stage1_eps": eps1, "nodes": s.nodes, "iterations": ot.iterations,
+                           "wall_s": ot.wall, "status": ot.status, "t_eval_s": ot.t_eval, "t_ipopt_s": ot.t_ipopt,
+                           "t_setup_s": ot.t_setup})
+            _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s", quiet)
+            interrupted = ot.interrupted or ot.status == "Maximum_WallTime_Exceeded"
+            if ot.success or interrupted:
+                x, status = ot.x, ot.status if interrupted else status
+            else:
+                status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
         if s.energy_stage and success and not interrupted:
             vals1 = fine.vars.unpack(x)
             stage1_energy = effort_energy(trajectory_from_values(m, fine, vals1, s.task))

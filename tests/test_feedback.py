@@ -54,12 +54,12 @@ def test_linearisation_is_the_derivative_of_the_plans_own_step(planned):
     s = r.report["settings"]
     L = r.report["scales"]["length"]
     dyn = get_dynamics(m, tr.mode)
-    lin = linearise(tr, dyn, s["integrator"], L)
+    lin = linearise(tr, dyn, s["integrator"], L, 0.1)
     trans = get_transcription(s["integrator"])
     lay = dyn.layout
     nq, nj, nc = lay.nq, lay.nj, len(tr.contact_names)
     mg = tr.mass * 9.81
-    fun, ne, d = _symbolic_step(dyn, trans, nc, tr.mode, mg, L, row_scales(lay, dyn.sliders, mg, L))
+    fun, ne, d = _symbolic_step(dyn, trans, nc, tr.mode, mg, L, row_scales(lay, dyn.sliders, mg, L), 0.1)
     z = ca.MX.sym("z", fun.size1_in(0))
     x, u, p = ca.MX.sym("x", 2 * nq), ca.MX.sym("u", nj), ca.MX.sym("p", fun.size1_in(3))
     G = ca.Function("G", [z, ca.vertcat(x, u, p)], [fun(z, x, u, p)[0]])
@@ -78,7 +78,7 @@ def test_linearisation_is_the_derivative_of_the_plans_own_step(planned):
         lam = np.zeros((d, nc))
         lam[0], lam[-1] = Fw[k, 0] / mg * pin, Fw[k, 2] / mg * pin
         vt = np.array(dyn.contact_vel(q[k + 1], qd[k + 1]))
-        pk = np.concatenate([Fw[k].T.ravel(), pin, vt.T.ravel(), [tr.t[k + 1] - tr.t[k]]])
+        pk = np.concatenate([Fw[k].T.ravel(), pin, vt.T.ravel(), lam.T.ravel(), [tr.t[k + 1] - tr.t[k]]])
         z0 = np.concatenate([q[k + 1], qd[k + 1], E[:, k], lam.T.ravel()])
         xk, uk = np.concatenate([q[k], qd[k]]), tr.tau[k, jc]
         rng = np.random.default_rng(k)
