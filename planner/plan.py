@@ -5,7 +5,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -156,7 +156,8 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
                        "eps": np.array([0.01])}, nlp)
 
 
-TIGHTEN = 0.5      # the fine stage's eps must end below this share of the complementarity tolerance
+TIGHTEN = 0.5      # the fine stage's eps must end below this share of the complementarity tolerance ...
+TIGHTEN_TOL = 0.01  # ... else it goes on at this share of its IPOPT tol
 
 
 def _guess(nlp: NLP, m: Morphology) -> dict:
@@ -251,17 +252,21 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         eps_cap = TIGHTEN * TOLERANCES["max_complementarity"]
         if success and not interrupted and fine.vars.unpack(x)["eps"][0] > eps_cap:
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
-            # larger collocation NLPs end at 1.2e-4 to 2e-3): bound eps below it and go on from there
+            # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
+            # a tighter tol
             eps1 = float(fine.vars.unpack(x)["eps"][0])
-            ubw = fine.ubw.copy()
-            ubw[fine.vars.slice("eps")] = eps_cap
-            _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; re-solving with eps bounded", quiet)
-            ot = solve(fine, np.clip(x, fine.lbw, ubw), ubw=ubw, log_path=logdir / "solver_tighten.log",
-                       label="tighten", mu_init=1e-5, stop=stop, deadline=deadline, quiet=quiet)
+            _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
+                 quiet)
+            tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL))
+            tight.__dict__.pop("_constraint_derivatives", None)
+            tight.__dict__["_constraint_derivatives"] = fine._constraint_derivatives   # same rows: reuse
+            ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
+                       deadline=deadline, quiet=quiet)
             stages.append({"stage": "tighten", "stage1_eps": eps1, "nodes": s.nodes, "iterations": ot.iterations,
                            "wall_s": ot.wall, "status": ot.status, "t_eval_s": ot.t_eval, "t_ipopt_s": ot.t_ipopt,
                            "t_setup_s": ot.t_setup})
-            _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s", quiet)
+            _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
+                 f"{fine.vars.unpack(ot.x)['eps'][0]:.2e}", quiet)
             interrupted = ot.interrupted or ot.status == "Maximum_WallTime_Exceeded"
             if ot.success or interrupted:
                 x, status = ot.x, ot.status if interrupted else status
