@@ -38,13 +38,15 @@ class _Monitor(ca.Callback):
     """IPOPT iteration callback: keeps the latest iterate, stops on Ctrl-C or a wall-clock limit."""
 
     def __init__(self, nx: int, ng: int, stop: threading.Event, deadline: float | None, eps_index: int,
-                 report):
+                 report, target: tuple | None = None):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.stop, self.deadline = nx, ng, stop, deadline
         self.eps_index, self.report = eps_index, report
+        self.target = target          # (eps, lbg, ubg, constraint tolerance): stop once an iterate meets it
         self.x = None
         self.iters = 0
         self.timed_out = False
+        self.reached = False
         self.construct("monitor", {})
 
     def get_n_in(self):
@@ -76,6 +78,12 @@ class _Monitor(ca.Callback):
         if self.deadline is not None and time.monotonic() > self.deadline:
             self.timed_out = True
             return [1]
+        if self.target is not None:
+            eps, lbg, ubg, tol = self.target
+            g = np.array(arg[2]).ravel()
+            if self.report.eps <= eps and max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0))) <= tol:
+                self.reached = True
+                return [1]
         return [1 if self.stop.is_set() else 0]
 
 
@@ -119,13 +127,16 @@ class _Progress:
 
 def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Path, label: str,
           mu_init: float | None = None, stop: threading.Event | None = None, deadline: float | None = None,
-          quiet: bool = False) -> SolveOutcome:
-    """Solve ``nlp`` (objective ``f`` if given) from ``x0``, writing IPOPT's log to ``log_path``."""
+          quiet: bool = False, eps_target: float | None = None) -> SolveOutcome:
+    """Solve ``nlp`` (objective ``f`` if given) from ``x0``, writing IPOPT's log to ``log_path``.
+    ``eps_target``: stop, successfully, at the first iterate with eps at most this and every
+    constraint within ``constr_viol_tol``."""
     s = nlp.settings
     stop = stop or threading.Event()
     progress = _Progress(log_path, label, stream=None if quiet else sys.stderr)
     eps_index = nlp.vars.slice("eps").start
-    monitor = _Monitor(nlp.vars.n, int(nlp.g.shape[0]), stop, deadline, eps_index, progress)
+    target = None if eps_target is None else (eps_target, nlp.lbg, nlp.ubg, s.constr_viol_tol)
+    monitor = _Monitor(nlp.vars.n, int(nlp.g.shape[0]), stop, deadline, eps_index, progress, target)
     opts = {
         "ipopt.linear_solver": s.linear_solver,
         "ipopt.tol": s.tol,
@@ -167,6 +178,9 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     st = solver.stats()
     status = st.get("return_status", "unknown")
     x = np.array(res["x"]).ravel()
+    if monitor.reached:
+        status = "Solve_Succeeded"            # stopped at the asked-for eps, every constraint within tolerance
+        x = monitor.x
     interrupted = status == "User_Requested_Stop"
     if monitor.timed_out:
         status = "Maximum_WallTime_Exceeded"

@@ -261,7 +261,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             tight.__dict__.pop("_constraint_derivatives", None)
             tight.__dict__["_constraint_derivatives"] = fine._constraint_derivatives   # same rows: reuse
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
-                       deadline=deadline, quiet=quiet)
+                       deadline=deadline, quiet=quiet, eps_target=eps_cap)
             stages.append({"stage": "tighten", "stage1_eps": eps1, "nodes": s.nodes, "iterations": ot.iterations,
                            "wall_s": ot.wall, "status": ot.status, "t_eval_s": ot.t_eval, "t_ipopt_s": ot.t_ipopt,
                            "t_setup_s": ot.t_setup})

@@ -476,3 +476,16 @@ def test_no_slide_keeps_loaded_feet_still(runner, tmp_path):
     slip = np.linalg.norm(np.diff(t.contact_pos, axis=0)[:, :, :2], axis=2) / np.diff(t.t)[:, None]
     fz = t.contact_force[:, :, 2] / (t.mass * 9.81)
     assert (fz * slip).max() <= 5 * r.report["eps"] + 1e-9
+
+
+def test_tighten_stage_brings_eps_within_tolerance(runner, tmp_path):
+    """A fine stage that meets IPOPT's tol with eps above half the complementarity tolerance goes on
+    (here provoked by a weak eps weight) until eps is below it, and says so in the report."""
+    from planner.plan import TIGHTEN
+    from planner.residuals import TOLERANCES
+
+    r = plan(runner, PlanSettings(nodes=20, distance=0.5, eps_weight=1.0), tmp_path, quiet=True)
+    st = {s["stage"]: s for s in r.report["stages"]}
+    assert "tighten" in st and st["tighten"]["stage1_eps"] > TIGHTEN * TOLERANCES["max_complementarity"]
+    assert r.converged and r.report["eps"] <= TIGHTEN * TOLERANCES["max_complementarity"] + 1e-12
+    assert (tmp_path / "solver_tighten.log").stat().st_size > 0
