@@ -72,6 +72,7 @@ def main(argv=None):
     ap.add_argument("--only", nargs="*", default=list(CHARACTERS))
     ap.add_argument("--tasks", nargs="*", default=["reach", "cycle"])
     ap.add_argument("--out", type=Path, help="keep the plans here (default: a temporary folder)")
+    ap.add_argument("--name", default="physics", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -94,7 +95,7 @@ def main(argv=None):
              "contact loaded; duty: the smallest duty factor of the contacts. solve_s: both IPOPT stages, without "
              "set-up. Perturbation columns: the replay's share of the planned distance (FAIL when it fell or left "
              "the band).")
-    print(write("physics", "Default plans in MuJoCo under their feedback law", rows, COLUMNS, notes))
+    print(write(a.name, "Default plans in MuJoCo under their feedback law", rows, COLUMNS, notes))
     return rows
 
 

@@ -103,9 +103,13 @@ def main(argv=None) -> list[dict]:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", nargs="*")
     ap.add_argument("--single", action="store_true", help="only the 8 m run per character")
+    ap.add_argument("--integrator", default=PlanSettings.integrator,
+                    help="transcription (default: the planner's; table1.md of the second round used backward)")
+    ap.add_argument("--name", default="table1", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
-    rows = run(a.only, perturb=not a.single)
-    md = write("table1", "Table 1 of the method, reproduced (150 nodes, hm 0.02 s, mu 5, 8 m, sagittal, +-0.4 m)",
+    rows = run(a.only, settings=PlanSettings(integrator=a.integrator), perturb=not a.single)
+    md = write(a.name, f"Table 1 of the method, reproduced (150 nodes, hm 0.02 s, mu 5, 8 m, sagittal, +-0.4 m; "
+               f"{a.integrator})",
                rows, COLUMNS, notes="Times in seconds, wall clock. `stages` = iterations of the coarse (N/3 nodes) "
                "and fine stages. `eval_s` = time in CasADi function evaluations, `ipopt_linalg_s` = the rest of "
                "IPOPT (mostly MUMPS factorisations). Ratios are the paper's time over ours. `median_solve_s`, "

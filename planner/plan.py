@@ -157,7 +157,8 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
 
 
 TIGHTEN = 0.5      # the fine stage's eps must end below this share of the complementarity tolerance ...
-TIGHTEN_TOL = 0.01  # ... else it goes on at this share of its IPOPT tol
+TIGHTEN_TOL = 0.01  # ... else it goes on at this share of its IPOPT tol, for at most
+TIGHTEN_MAX_ITER = 400  # iterations (the canine's 8 m sprint crept from eps 1.7e-3 to 8e-4 in 730)
 
 
 def _guess(nlp: NLP, m: Morphology) -> dict:
@@ -257,7 +258,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             eps1 = float(fine.vars.unpack(x)["eps"][0])
             _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
                  quiet)
-            tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL))
+            tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER)))
             tight.__dict__.pop("_constraint_derivatives", None)
             tight.__dict__["_constraint_derivatives"] = fine._constraint_derivatives   # same rows: reuse
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
