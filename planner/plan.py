@@ -259,7 +259,6 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
                  quiet)
             tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER)))
-            tight.__dict__.pop("_constraint_derivatives", None)
             tight.__dict__["_constraint_derivatives"] = fine._constraint_derivatives   # same rows: reuse
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
                        deadline=deadline, quiet=quiet, eps_target=eps_cap)
