@@ -104,7 +104,7 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     Interpolation keeps a coarse step's stance force on fine steps whose foot is already in the air
     and keeps a slack that no longer covers the slip, so the seed violates complementarity by tens of
     body-weight metres. Here: no force on a contact that ends its step more than 2% of the
-    characteristic length above the ground, the sliding slack set to the slip speed over each step,
+    characteristic length above the ground (or, with ``contact_at_start``, starts it so), the sliding slack set to the slip speed over each step,
     and eps raised to the largest remaining complementarity product (capped at its bound of 1), so
     the seed is feasible in every complementarity row that eps can cover. Halves the fine stage's
     iterations on the Finger Runner (bench/NOTES.md).
@@ -128,6 +128,10 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
         vt = np.stack([np.sum(vel * np.stack(t1, axis=1), axis=1),
                        np.sum(vel * np.stack(t2, axis=1), axis=1) if s.mode == "3d" else 0 * vel[:, 0]], axis=1)
     air = z > 0.02 * nlp.scales.length
+    z0 = None
+    if s.contact_at_start:     # force also needs the contact on the ground at the step's first node
+        z0 = P[:-1, 2, :] if s.terrain.is_flat else np.stack([s.terrain.gap(P[k]) for k in range(N)])
+        air |= z0 > 0.02 * nlp.scales.length
     out["fn"][air] = 0.0
     out["beta"][air] = 0.0
     along = np.einsum("de,kec->kcd", nlp.dirs, vt)                                  # N x nc x K
@@ -135,6 +139,7 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     cone = s.mu * out["fn"] - out["beta"].sum(axis=2)
     slide = out["gamma"][:, :, None] + along
     worst = max(float(np.max(np.maximum(z, 0) * out["fn"])), float(np.max(cone * out["gamma"])),
+                float(np.max(np.maximum(z0, 0) * out["fn"])) if z0 is not None else 0.0,
                 float(np.max(out["beta"] * slide)), float(out["eps"][0]),
                 float(np.max(out["fn"] * out["gamma"])) if s.no_slide else 0.0,
                 float(np.max(cone * out["gamma"] + np.sum(out["beta"] * slide, axis=2)))
