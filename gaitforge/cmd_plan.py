@@ -55,6 +55,10 @@ def register(sub) -> None:
     p.add_argument("--energy", action="store_true", help="second stage: minimise sum tau^2 h at the stage-1 eps")
     p.add_argument("--no-slide", action="store_true",
                    help="loaded feet must not slide (by default they may, on the friction cone, as Coulomb allows)")
+    p.add_argument("--land-first", dest="contact_at_start", action="store_true",
+                   help="a step's force needs its foot on the ground at both of its nodes: a foot lands, then "
+                        "loads (by default a step may carry force while its foot is still falling in); with "
+                        "--no-slide the Finger Runner's 8 m sprint replays in MuJoCo (bench/NOTES.md)")
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
     p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
@@ -106,7 +110,8 @@ def settings_from_args(m, args) -> PlanSettings:
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
-        effort_fraction=args.effort_fraction, energy_stage=args.energy, no_slide=args.no_slide, coarse_factor=args.coarse, tol=args.tol,
+        effort_fraction=args.effort_fraction, energy_stage=args.energy, no_slide=args.no_slide, contact_at_start=args.contact_at_start,
+        coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
         terrain=terrain_of(m, getattr(args, "terrain", None))).validate()
 

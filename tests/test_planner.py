@@ -120,15 +120,17 @@ def test_warm_start_from_other_node_count(runner, reach, tmp_path):
     assert len(r.report["stages"]) == 1  # no coarse stage when warm-started
 
 
-def test_settled_seed_satisfies_complementarity_that_interpolation_breaks(runner, reach):
-    """A converged 30-node plan interpolated to 90 nodes violates z fn <= eps; settled, it does not."""
+@pytest.mark.parametrize("land_first", [False, True])
+def test_settled_seed_satisfies_complementarity_that_interpolation_breaks(runner, reach, land_first):
+    """A converged 30-node plan interpolated to 90 nodes violates z fn <= eps; settled, it does not
+    (with contact_at_start, z at each step's first node too)."""
     import casadi as ca
 
     from planner.guess import fill_extra, resample, settle_contacts
     from planner.nlp import build_nlp
     from planner.plan import values_from_trajectory
 
-    s = PlanSettings(nodes=90, hm=0.02 / 3, distance=1.0)
+    s = PlanSettings(nodes=90, hm=0.02 / 3, distance=1.0, contact_at_start=land_first)
     dyn = get_dynamics(runner, s.mode)
     fine = build_nlp(runner, dyn, s)
     raw = fill_extra(resample(values_from_trajectory(reach.trajectory, fine), s.nodes), fine)
@@ -440,7 +442,8 @@ def test_sagittal_mode_keeps_sliders_in_the_plane():
 
 
 @pytest.mark.parametrize("kw", [dict(), dict(task="cycle", integrator="midpoint", smooth_weight=0.1, no_slide=True),
-                                dict(mode="3d", integrator="forward")])
+                                dict(mode="3d", integrator="forward"),
+                                dict(no_slide=True, contact_at_start=True)])
 def test_assembled_derivatives_equal_casadi_ad(runner, kw):
     """IPOPT gets Jacobian and Hessian assembled from one interval's; they must equal AD on the whole NLP."""
     import casadi as ca
@@ -468,14 +471,37 @@ def test_assembled_derivatives_equal_casadi_ad(runner, kw):
     assert ca.densify(H).shape == (nlp.vars.n, nlp.vars.n) and np.allclose(np.tril(np.array(ca.densify(H)), -1), 0)
 
 
-def test_no_slide_keeps_loaded_feet_still(runner, tmp_path):
-    """--no-slide adds F_z x slip <= eps: a loaded foot sticks (by default it may slide on the cone)."""
-    r = plan(runner, PlanSettings(task="cycle", speed=0.8, nodes=24, no_slide=True), tmp_path, quiet=True)
+def test_no_slide_keeps_loaded_feet_still_and_land_first_loads_only_landed_feet(runner, tmp_path):
+    """--no-slide adds F_z x slip <= eps: a loaded foot sticks (by default it may slide on the cone);
+    --land-first (contact_at_start) adds z F_z <= eps at each step's start node as well as its end, so
+    no force reaches a foot that is still falling onto the ground."""
+    r = plan(runner, PlanSettings(task="cycle", speed=0.8, nodes=24, no_slide=True, contact_at_start=True),
+             tmp_path, quiet=True)
     assert r.converged, r.report["status"]
     t = r.trajectory
     slip = np.linalg.norm(np.diff(t.contact_pos, axis=0)[:, :, :2], axis=2) / np.diff(t.t)[:, None]
-    fz = t.contact_force[:, :, 2] / (t.mass * 9.81)
+    fz = t.contact_force[:, :, 2] / (t.mass * 9.81)                    # (N, nc), body weights
+    assert fz.max() > 0.5                                              # the gait does load its feet
     assert (fz * slip).max() <= 5 * r.report["eps"] + 1e-9
+    z = t.contact_pos[:, :, 2]                                         # (N + 1, nc), m
+    assert (z[:-1] * fz).max() <= 2 * r.report["eps"] + 1e-12          # on the ground at the step's start
+    assert (z[1:] * fz).max() <= 2 * r.report["eps"] + 1e-12           # ... and at its end
+    assert r.report["residuals"]["sliding_events"] == 0
+
+
+def test_cli_no_slide_and_land_first_set_the_contact_rules():
+    """The defaults are the settings' (loaded feet may slide, force may come while a foot falls in);
+    --no-slide and --land-first switch each rule."""
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from urdf_io import load_character
+
+    m = load_character("finger_runner")
+    ap = build_parser()
+    d = settings_from_args(m, ap.parse_args(["plan", "finger_runner"]))
+    assert (d.no_slide, d.contact_at_start) == (PlanSettings.no_slide, PlanSettings.contact_at_start) == (False, False)
+    o = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-slide", "--land-first"]))
+    assert (o.no_slide, o.contact_at_start) == (True, True)
 
 
 def test_tighten_stage_brings_eps_within_tolerance(runner, tmp_path):
