@@ -103,11 +103,11 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
 
     Interpolation keeps a coarse step's stance force on fine steps whose foot is already in the air
     and keeps a slack that no longer covers the slip, so the seed violates complementarity by tens of
-    body-weight metres. Here: no force on a contact that ends its step more than 2% of the
-    characteristic length above the ground (or, with ``contact_at_start``, starts it so), the sliding slack set to the slip speed over each step,
-    and eps raised to the largest remaining complementarity product (capped at its bound of 1), so
-    the seed is feasible in every complementarity row that eps can cover. Halves the fine stage's
-    iterations on the Finger Runner (bench/NOTES.md).
+    body-weight metres. Here: no force on a contact that ends its step (with ``contact_at_start``,
+    or starts it) more than 2% of the characteristic length above the ground, the sliding slack set
+    to the slip speed over each step, and eps raised to the largest remaining complementarity
+    product (capped at its bound of 1), so the seed is feasible in every complementarity row that eps
+    can cover. Halves the fine stage's iterations on the Finger Runner (bench/NOTES.md).
     """
     s, dyn = nlp.settings, nlp.dyn
     nc = len(dyn.contact_names)
@@ -120,18 +120,16 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     vt = (P[1:, :2, :] - P[:-1, :2, :]) / dt[:, None, None]                         # N x 2 x nc
     if s.mode == "sagittal":
         vt[:, 1, :] = 0.0
-    z = P[1:, 2, :]                                                                 # N x nc
+    gap = P[:, 2, :]                                                                # N+1 x nc
     if not s.terrain.is_flat:   # height above the terrain, slip in its tangent plane
-        z = np.stack([s.terrain.gap(P[k]) for k in range(1, N + 1)])
+        gap = np.stack([s.terrain.gap(P[k]) for k in range(N + 1)])
         vel = (P[1:] - P[:-1]) / dt[:, None, None]                                  # N x 3 x nc
         _, t1, t2 = s.terrain.frame(P[1:, 0, :], P[1:, 1, :], s.mode)
         vt = np.stack([np.sum(vel * np.stack(t1, axis=1), axis=1),
                        np.sum(vel * np.stack(t2, axis=1), axis=1) if s.mode == "3d" else 0 * vel[:, 0]], axis=1)
-    air = z > 0.02 * nlp.scales.length
-    z0 = None
-    if s.contact_at_start:     # force also needs the contact on the ground at the step's first node
-        z0 = P[:-1, 2, :] if s.terrain.is_flat else np.stack([s.terrain.gap(P[k]) for k in range(N)])
-        air |= z0 > 0.02 * nlp.scales.length
+    z = gap[1:]                                                                     # N x nc, step ends
+    z0 = gap[:-1] if s.contact_at_start else None   # force also needs the ground at the step's first node
+    air = (z if z0 is None else np.maximum(z, z0)) > 0.02 * nlp.scales.length
     out["fn"][air] = 0.0
     out["beta"][air] = 0.0
     along = np.einsum("de,kec->kcd", nlp.dirs, vt)                                  # N x nc x K
