@@ -133,10 +133,13 @@ class _Progress:
 
 def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Path, label: str,
           mu_init: float | None = None, stop: threading.Event | None = None, deadline: float | None = None,
-          quiet: bool = False, eps_target: float | None = None) -> SolveOutcome:
+          quiet: bool = False, eps_target: float | None = None, lam: tuple[np.ndarray, np.ndarray] | None = None) -> SolveOutcome:
     """Solve ``nlp`` (objective ``f`` if given) from ``x0``, writing IPOPT's log to ``log_path``.
     ``eps_target``: stop, successfully, at the first iterate with eps at most this and every
-    constraint within ``constr_viol_tol``."""
+    constraint within ``constr_viol_tol``. ``lam``: (lam_x, lam_g), the
+    multipliers of a nearby problem's solution ``x0``: IPOPT starts from them (warm_start_init_point)
+    and moves ``x0`` off its bounds by 1e-9 only (its default push of 1e-2 scatters a warm start's
+    resting contacts and zero forces; without multipliers a small push stalls it at the bounds)."""
     s = nlp.settings
     stop = stop or threading.Event()
     progress = _Progress(log_path, label, stream=None if quiet else sys.stderr)
@@ -163,6 +166,12 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
         opts["ipopt.mumps_pivot_order"] = s.mumps_pivot_order
     if mu_init is not None:
         opts["ipopt.mu_init"] = mu_init
+    warm = {}
+    if lam is not None:
+        opts["ipopt.warm_start_init_point"] = "yes"
+        for name in ("bound_push", "bound_frac", "slack_bound_push", "slack_bound_frac", "mult_bound_push"):
+            opts[f"ipopt.warm_start_{name}"] = 1e-9
+        warm = {"lam_x0": lam[0], "lam_g0": lam[1]}
     for name, value in s.ipopt_options:
         opts[f"ipopt.{name}"] = value
     log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -177,7 +186,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     progress.start()
     try:
         res = solver(x0=x0, lbx=nlp.lbw if lbw is None else lbw, ubx=nlp.ubw if ubw is None else ubw,
-                     lbg=nlp.lbg, ubg=nlp.ubg)
+                     lbg=nlp.lbg, ubg=nlp.ubg, **warm)
         wall = time.monotonic() - t0
     finally:
         progress.close()

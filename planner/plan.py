@@ -157,6 +157,27 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
 TIGHTEN = 0.5      # the fine stage's eps must end below this share of the complementarity tolerance ...
 TIGHTEN_TOL = 0.01  # ... else it goes on at this share of its IPOPT tol, for at most
 TIGHTEN_MAX_ITER = 400  # iterations (the canine's 8 m sprint crept from eps 1.7e-3 to 8e-4 in 730)
+TIGHTEN_LAST = 0.9  # the last resort stops at this share of the tolerance (rows hold to 1e-7 of eps)
+CAP_STEP = 5.0      # a capped stage bounds eps this many times lower than the last, down to the cap
+CAP_MAX_ITER = 300  # a capped stage that has not held its level by then is taken to fail
+
+
+def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, stop=None, deadline=None,
+                 quiet: bool = False, early: bool = True):
+    """Re-solve ``nlp`` from ``x`` with the relaxation eps bounded above by ``cap`` (body-weight metres),
+    the objective unchanged, warm-started from ``x`` and its multipliers ``lam`` (lam_x, lam_g): every complementarity product is then held at the cap, and the solve only
+    has to restore feasibility there and settle the rest of the objective. ``early``: stop at the
+    first iterate with every row within ``constr_viol_tol`` (as ``stop_at_tolerance`` does)."""
+    lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
+    sl = nlp.vars.slice("eps")
+    ubw[sl] = cap
+    lbw[sl] = np.minimum(lbw[sl], cap)
+    x0 = x.copy()
+    x0[sl] = np.minimum(x0[sl], cap)
+    capped = replace(nlp, settings=nlp.settings.with_(max_iter=min(nlp.settings.max_iter, CAP_MAX_ITER)))
+    capped.__dict__["_constraint_functions"] = nlp._constraint_functions   # same rows: reuse
+    return solve(capped, x0, lbw=lbw, ubw=ubw, log_path=log_path, label="cap", mu_init=1e-6, stop=stop,
+                 deadline=deadline, quiet=quiet, eps_target=cap if early else None, lam=lam)
 
 
 def _guess(nlp: NLP, m: Morphology) -> dict:
@@ -249,22 +270,24 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             of = solve_fatrop(fine, x0, mu_init=mu_init, max_iter=min(s.max_iter, 1000), quiet=not s.verbose)
         else:
             of = solve(fine, x0, log_path=logdir / "solver.log", label="fine", mu_init=mu_init, stop=stop,
-                       deadline=deadline, quiet=quiet, eps_target=eps_cap if s.stop_at_tolerance else None)
+                       deadline=deadline, quiet=quiet,
+                       eps_target=eps_cap if s.stop_at_tolerance else None)
         stages.append(_stage("fine", s.nodes, of, t_all))
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
         status, success, x = of.status, of.success, of.x
+        lam = (of.lam_x, of.lam_g) if of.lam_x is not None and of.lam_g is not None else None
         interrupted = of.interrupted or of.status == "Maximum_WallTime_Exceeded"
         if success and not interrupted and fine.vars.unpack(x)["eps"][0] > eps_cap:
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
             # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
-            # a tighter tol
+            # a tighter tol, to the first iterate within 0.9 of the tolerance
             eps1 = float(fine.vars.unpack(x)["eps"][0])
             _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
                  quiet)
             tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER)))
             tight.__dict__["_constraint_functions"] = fine._constraint_functions   # same rows: reuse
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
-                       deadline=deadline, quiet=quiet, eps_target=eps_cap)
+                       deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"])
             stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
             _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
                  f"{fine.vars.unpack(ot.x)['eps'][0]:.2e}", quiet)
@@ -273,6 +296,28 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 x, status = ot.x, ot.status if interrupted else status
             else:
                 status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
+            level = float(fine.vars.unpack(x)["eps"][0])
+            while not ot.success and not interrupted and lam is not None and level > eps_cap:
+                # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
+                # too: re-solve the fine stage's result with eps bounded (a Scholtes relaxation at
+                # fixed levels, each CAP_STEP lower, warm-started with the multipliers; the Giraffe's
+                # cycle with --no-slide --land-first: 1.5e-4 to 1.7e-5 in 153 iterations, where the
+                # tighten stage had stopped at its limit; bench/NOTES.md)
+                level = max(eps_cap, level / CAP_STEP)
+                eps1 = float(fine.vars.unpack(x)["eps"][0])
+                _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
+                oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
+                                  deadline=deadline, quiet=quiet, early=s.stop_at_tolerance)
+                stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
+                _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
+                     f"{fine.vars.unpack(oc.x)['eps'][0]:.2e}", quiet)
+                interrupted = oc.interrupted or oc.status == "Maximum_WallTime_Exceeded"
+                if oc.success or interrupted:
+                    x, lam = oc.x, (oc.lam_x, oc.lam_g)
+                    status = oc.status if interrupted else f"{of.status} (after the cap stage at eps {level:.1e})"
+                if not oc.success:
+                    break
+                level = min(level, float(fine.vars.unpack(x)["eps"][0]))
         if s.energy_stage and success and not interrupted:
             vals1 = fine.vars.unpack(x)
             stage1_energy = effort_energy(trajectory_from_values(m, fine, vals1, s.task))

@@ -117,7 +117,8 @@ def test_warm_start_from_other_node_count(runner, reach, tmp_path):
     r = plan(runner, PlanSettings(nodes=45, distance=1.0), tmp_path, warm_start=reach.trajectory, quiet=True)
     assert r.converged
     assert len(r.trajectory.t) == 46
-    assert len(r.report["stages"]) == 1  # no coarse stage when warm-started
+    names = [st["stage"] for st in r.report["stages"]]
+    assert names[0] == "fine" and "coarse" not in names  # no coarse stage when warm-started
 
 
 @pytest.mark.parametrize("land_first", [False, True])
@@ -506,12 +507,32 @@ def test_cli_no_slide_and_land_first_set_the_contact_rules():
 
 def test_tighten_stage_brings_eps_within_tolerance(runner, tmp_path):
     """A fine stage that meets IPOPT's tol with eps above half the complementarity tolerance goes on
-    (here provoked by a weak eps weight) until eps is below it, and says so in the report."""
-    from planner.plan import TIGHTEN
+    (here provoked by a weak eps weight) until eps is within it, and says so in the report."""
+    from planner.plan import TIGHTEN, TIGHTEN_LAST
     from planner.residuals import TOLERANCES
 
     r = plan(runner, PlanSettings(nodes=20, distance=0.5, eps_weight=1.0), tmp_path, quiet=True)
     st = {s["stage"]: s for s in r.report["stages"]}
     assert "tighten" in st and st["tighten"]["stage1_eps"] > TIGHTEN * TOLERANCES["max_complementarity"]
-    assert r.converged and r.report["eps"] <= TIGHTEN * TOLERANCES["max_complementarity"] + 1e-12
+    assert r.converged and r.report["eps"] <= TIGHTEN_LAST * TOLERANCES["max_complementarity"] + 1e-12
     assert (tmp_path / "solver_tighten.log").stat().st_size > 0
+
+
+def test_cap_stage_takes_over_when_the_tighten_stage_fails(runner, tmp_path, monkeypatch):
+    """When the tighten stage stops at its limit (here a limit of one iteration), the fine stage's
+    result is re-solved with eps bounded, down to half the tolerance, warm-started from its
+    multipliers; the report lists each cap stage with the eps it started from and its bound."""
+    import planner.plan as P
+    from planner.residuals import TOLERANCES
+
+    monkeypatch.setattr(P, "TIGHTEN_MAX_ITER", 1)
+    cap = P.TIGHTEN * TOLERANCES["max_complementarity"]
+    r = plan(runner, PlanSettings(nodes=20, distance=0.5, eps_weight=1.0), tmp_path, quiet=True)
+    names = [s["stage"] for s in r.report["stages"]]
+    assert names[:3] == ["coarse", "fine", "tighten"] and r.report["stages"][2]["status"] != "Solve_Succeeded"
+    caps = [s for s in r.report["stages"] if s["stage"] == "cap"]
+    assert caps and caps[0]["stage1_eps"] > cap and caps[-1]["cap"] == pytest.approx(cap)
+    assert [c["cap"] for c in caps] == sorted((c["cap"] for c in caps), reverse=True)
+    assert r.converged and r.report["eps"] <= cap + 1e-12, r.status
+    assert "cap stage" in r.status
+    assert any(p.stat().st_size > 0 for p in tmp_path.glob("solver_cap*.log"))
