@@ -294,12 +294,14 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             interrupted = ot.interrupted or ot.status == "Maximum_WallTime_Exceeded"
             if ot.success or interrupted:
                 x, status = ot.x, ot.status if interrupted else status
+                lam = (ot.lam_x, ot.lam_g)
             else:
                 status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
             level = float(fine.vars.unpack(x)["eps"][0])
-            while not ot.success and not interrupted and lam is not None and level > eps_cap:
+            reached = level <= TIGHTEN_LAST * TOLERANCES["max_complementarity"]
+            while not reached and not interrupted and lam is not None and level > eps_cap:
                 # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
-                # too: re-solve the fine stage's result with eps bounded (a Scholtes relaxation at
+                # too, or it converged above the tolerance: re-solve the last result with eps bounded (a Scholtes relaxation at
                 # fixed levels, each CAP_STEP lower, warm-started with the multipliers; the Giraffe's
                 # cycle with --no-slide --land-first: 1.5e-4 to 1.7e-5 in 153 iterations, where the
                 # tighten stage had stopped at its limit; bench/NOTES.md)
