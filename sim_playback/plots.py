@@ -50,16 +50,20 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
     if out.suffix.lower() not in PLOT_FORMATS:
         raise OutputFormatError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; use .png, .pdf or .svg")
     flat = traj.terrain == FLAT_JSON
-    fig = Figure(figsize=(11, 8.5 if flat else 11.5), dpi=110, constrained_layout=True)
+    top = traj.mode == "3d"
+    fig = Figure(figsize=(11, 8.5 if flat and not top else 11.5), dpi=110, constrained_layout=True)
     FigureCanvasAgg(fig)
-    if flat:
+    if flat and not top:
         axs = fig.subplots(2, 2, sharex=True)
-    else:   # a side view over the terrain below the four panels
+    else:   # below the four panels: a side view over the terrain, and in 3d a view from above
         gs = fig.add_gridspec(3, 2, height_ratios=(1, 1, 0.9))
         a00 = fig.add_subplot(gs[0, 0])
         axs = np.array([[a00, fig.add_subplot(gs[0, 1], sharex=a00)],
                         [fig.add_subplot(gs[1, 0], sharex=a00), fig.add_subplot(gs[1, 1], sharex=a00)]])
-        _side_view(fig.add_subplot(gs[2, :]), traj)
+        if not flat:
+            _side_view(fig.add_subplot(gs[2, :] if not top else gs[2, 0]), traj)
+        if top:
+            _top_view(fig.add_subplot(gs[2, :] if flat else gs[2, 1]), traj)
     t, tk = traj.t, traj.t[:-1]
     active = [i for i in range(len(traj.tau_names)) if traj.joint_active[i]]
     jq = traj.joint_q()
@@ -106,7 +110,10 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
         a.grid(alpha=0.3)
     ax.set_xlim(t[0], t[-1])
     name = Path(traj.character).stem if traj.character else "plan"
-    fig.suptitle(title or f"{name}: {traj.mode}, {traj.base_pos[-1, 0] - traj.base_pos[0, 0]:.2f} m in {t[-1]:.2f} s")
+    d = traj.base_pos[-1] - traj.base_pos[0]
+    moved = (f"to ({d[0]:.2f}, {d[1]:.2f}) m, heading {np.degrees(base_yaw(traj)[-1] - base_yaw(traj)[0]):.0f} deg"
+             if top else f"{d[0]:.2f} m")
+    fig.suptitle(title or f"{name}: {traj.mode}, {moved} in {t[-1]:.2f} s")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".part" + out.suffix)
     fig.savefig(tmp)
@@ -134,4 +141,31 @@ def _side_view(ax, traj: Trajectory) -> None:
     ax.set_ylabel("z (m)")
     ax.set_title("side view over the terrain (y = 0)")
     ax.legend(fontsize=7, loc="best", ncol=3)
+    ax.grid(alpha=0.3)
+
+
+def base_yaw(traj: Trajectory) -> np.ndarray:
+    """(N+1,) the base's heading about z, rad, from its quaternion (w, x, y, z), unwrapped."""
+    w, x, y, z = traj.base_quat_wxyz.T
+    return np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def _top_view(ax, traj: Trajectory) -> None:
+    """x-y view (3d plans): the base's path with its heading every few steps, and each contact's
+    footfalls (its position at the end of each loaded step)."""
+    B, P = traj.base_pos, traj.contact_pos
+    yaw = base_yaw(traj)
+    ax.plot(B[:, 0], B[:, 1], color="navy", lw=1.2, label="base")
+    k = np.unique(np.linspace(0, len(yaw) - 1, 12).round().astype(int))
+    span = float(np.ptp(np.concatenate([B[:, :2], P[:, :, :2].reshape(-1, 2)]), axis=0).max(initial=0.1))
+    ax.quiver(B[k, 0], B[k, 1], np.cos(yaw[k]), np.sin(yaw[k]), color="navy", angles="xy", scale_units="xy",
+              scale=1 / (0.06 * span), width=0.004, label="heading")
+    on = gait_diagram(traj)
+    for c, name in enumerate(traj.contact_names):
+        ax.plot(P[1:, c, 0][on[:, c]], P[1:, c, 1][on[:, c]], "o", color=f"C{c % 10}", ms=3, label=f"{name} loaded")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("from above: base path, heading and footfalls")
+    ax.legend(fontsize=7, loc="best", ncol=2)
     ax.grid(alpha=0.3)

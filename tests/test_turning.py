@@ -111,6 +111,16 @@ def test_a_turning_cycle_loops(tmp_path, _private_dynamics_cache):
     assert tr.contact_pos[:, :, 2].min() > -1e-6
     F = tr.contact_force
     assert np.all(np.linalg.norm(F[:, :, :2], axis=2) <= s.mu * F[:, :, 2] + 1e-6 * tr.mass * 9.81)
+    # the plot of a 3d plan reads the heading from the base's quaternion and adds the view from above
+    from sim_playback.plots import base_yaw, plot_trajectory
+
+    yaw = base_yaw(tr)
+    assert np.allclose(yaw - yaw[0], tr.q[:, names.index("base_yaw")] - tr.q[0, names.index("base_yaw")], atol=1e-9)
+    png = plot_trajectory(tr, tmp_path / "turn.png")
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.size[1] > im.size[0]       # taller than the sagittal four panels: the view from above below them
 
 
 def test_3d_slip_rows_sum_to_the_dissipation_gap():
