@@ -164,10 +164,11 @@ CAP_MAX_ITER = 300  # a capped stage that has not held its level by then is take
 
 def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, stop=None, deadline=None,
                  quiet: bool = False, early: bool = True):
-    """Re-solve ``nlp`` from ``x`` with the relaxation eps bounded above by ``cap`` (body-weight metres),
-    the objective unchanged, warm-started from ``x`` and its multipliers ``lam`` (lam_x, lam_g): every complementarity product is then held at the cap, and the solve only
-    has to restore feasibility there and settle the rest of the objective. ``early``: stop at the
-    first iterate with every row within ``constr_viol_tol`` (as ``stop_at_tolerance`` does)."""
+    """Re-solve ``nlp`` from ``x`` with the relaxation eps bounded above by ``cap`` (body-weight
+    metres), the objective unchanged, warm-started from ``x`` and its multipliers ``lam`` (lam_x,
+    lam_g): every complementarity product is then held at the cap, and the solve only has to restore
+    feasibility there. ``early``: stop at the first iterate with every row within
+    ``constr_viol_tol`` (as ``stop_at_tolerance`` does); at most CAP_MAX_ITER iterations."""
     lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
     sl = nlp.vars.slice("eps")
     ubw[sl] = cap
@@ -270,8 +271,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             of = solve_fatrop(fine, x0, mu_init=mu_init, max_iter=min(s.max_iter, 1000), quiet=not s.verbose)
         else:
             of = solve(fine, x0, log_path=logdir / "solver.log", label="fine", mu_init=mu_init, stop=stop,
-                       deadline=deadline, quiet=quiet,
-                       eps_target=eps_cap if s.stop_at_tolerance else None)
+                       deadline=deadline, quiet=quiet, eps_target=eps_cap if s.stop_at_tolerance else None)
         stages.append(_stage("fine", s.nodes, of, t_all))
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
         status, success, x = of.status, of.success, of.x
@@ -301,10 +301,10 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             reached = level <= TIGHTEN_LAST * TOLERANCES["max_complementarity"]
             while not reached and not interrupted and lam is not None and level > eps_cap:
                 # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
-                # too, or it converged above the tolerance: re-solve the last result with eps bounded (a Scholtes relaxation at
-                # fixed levels, each CAP_STEP lower, warm-started with the multipliers; the Giraffe's
-                # cycle with --no-slide --land-first: 1.5e-4 to 1.7e-5 in 153 iterations, where the
-                # tighten stage had stopped at its limit; bench/NOTES.md)
+                # too, or it converged above the tolerance: re-solve the last result with eps bounded
+                # (a Scholtes relaxation at fixed levels, each CAP_STEP lower, warm-started with the
+                # multipliers; the Giraffe's cycle with --no-slide --land-first: 1.5e-4 to 4.7e-5 in
+                # 167 iterations, where the tighten stage had stopped at its limit; bench/NOTES.md)
                 level = max(eps_cap, level / CAP_STEP)
                 eps1 = float(fine.vars.unpack(x)["eps"][0])
                 _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)

@@ -131,16 +131,25 @@ def _side_view(ax, traj: Trajectory) -> None:
     hs = T.heights_np(xs, np.zeros_like(xs))
     ax.fill_between(xs, hs, hs.min() - 0.05, color="0.85")
     ax.plot(xs, hs, color="0.3", lw=1.2, label=T.describe())
-    ax.plot(traj.base_pos[:, 0], traj.base_pos[:, 2], color="navy", lw=1.2, label="base")
+    for c in range(len(traj.contact_names)):
+        ax.plot(P[:, c, 0], P[:, c, 2], color=f"C{c % 10}", lw=0.8, alpha=0.8)
+    _paths(ax, traj, 2, "side view over the terrain (y = 0)", ncol=3)
+
+
+def _paths(ax, traj: Trajectory, axis: int, title: str, ncol: int) -> None:
+    """The base's path and each contact's loaded positions (at the end of each loaded step) in the
+    x-``axis`` plane (2: side view, 1: from above), equal scales."""
+    P = traj.contact_pos
+    ax.plot(traj.base_pos[:, 0], traj.base_pos[:, axis], color="navy", lw=1.2, label="base")
     on = gait_diagram(traj)
     for c, name in enumerate(traj.contact_names):
-        ax.plot(P[:, c, 0], P[:, c, 2], color=f"C{c % 10}", lw=0.8, alpha=0.8)
-        ax.plot(P[1:, c, 0][on[:, c]], P[1:, c, 2][on[:, c]], "o", color=f"C{c % 10}", ms=3, label=f"{name} loaded")
+        ax.plot(P[1:, c, 0][on[:, c]], P[1:, c, axis][on[:, c]], "o", color=f"C{c % 10}", ms=3,
+                label=f"{name} loaded")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
-    ax.set_ylabel("z (m)")
-    ax.set_title("side view over the terrain (y = 0)")
-    ax.legend(fontsize=7, loc="best", ncol=3)
+    ax.set_ylabel("xyz"[axis] + " (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="best", ncol=ncol)
     ax.grid(alpha=0.3)
 
 
@@ -155,17 +164,8 @@ def _top_view(ax, traj: Trajectory) -> None:
     footfalls (its position at the end of each loaded step)."""
     B, P = traj.base_pos, traj.contact_pos
     yaw = base_yaw(traj)
-    ax.plot(B[:, 0], B[:, 1], color="navy", lw=1.2, label="base")
     k = np.unique(np.linspace(0, len(yaw) - 1, 12).round().astype(int))
     span = float(np.ptp(np.concatenate([B[:, :2], P[:, :, :2].reshape(-1, 2)]), axis=0).max(initial=0.1))
     ax.quiver(B[k, 0], B[k, 1], np.cos(yaw[k]), np.sin(yaw[k]), color="navy", angles="xy", scale_units="xy",
               scale=1 / (0.06 * span), width=0.004, label="heading")
-    on = gait_diagram(traj)
-    for c, name in enumerate(traj.contact_names):
-        ax.plot(P[1:, c, 0][on[:, c]], P[1:, c, 1][on[:, c]], "o", color=f"C{c % 10}", ms=3, label=f"{name} loaded")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title("from above: base path, heading and footfalls")
-    ax.legend(fontsize=7, loc="best", ncol=2)
-    ax.grid(alpha=0.3)
+    _paths(ax, traj, 1, "from above: base path, heading and footfalls", ncol=2)
