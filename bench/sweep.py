@@ -78,7 +78,7 @@ def random_creature(rng: np.random.Generator, idx: int):
 
 def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
-        land_first: bool = PlanSettings.contact_at_start) -> list[dict]:
+        land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     try:
@@ -97,7 +97,8 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
             t0 = time.perf_counter()
             try:
                 r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator, no_slide=no_slide,
-                                         contact_at_start=land_first), folder / "plan", quiet=True)
+                                         contact_at_start=land_first, energy_stage=energy), folder / "plan",
+                         quiet=True)
                 row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                            solve_s=time.perf_counter() - t0,
                            step_err_p90=r.report["step_accuracy"]["joint_error_rad"]["p90"],
@@ -150,9 +151,11 @@ def main(argv=None):
     ap.add_argument("--integrator", default=PlanSettings.integrator)
     ap.add_argument("--no-slide", action="store_true", help="as gaitforge plan --no-slide")
     ap.add_argument("--land-first", action="store_true", help="as gaitforge plan --land-first")
+    ap.add_argument("--energy", action="store_true", help="as gaitforge plan --energy")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
-    rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=a.no_slide, land_first=a.land_first)
+    rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=a.no_slide, land_first=a.land_first,
+               energy=a.energy)
     conv = sum(r["converged"] for r in rows)
     ver = [r for r in rows if "verified" in r]
     causes = Counter(r.get("cause", "") for r in rows if not r["converged"])
@@ -165,7 +168,8 @@ def main(argv=None):
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
-    rules = "".join([", --no-slide" if a.no_slide else "", ", --land-first" if a.land_first else ""])
+    rules = "".join([", --no-slide" if a.no_slide else "", ", --land-first" if a.land_first else "",
+                     ", --energy" if a.energy else ""])
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",
                 rows, COLUMNS, notes))
     return rows
