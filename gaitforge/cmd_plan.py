@@ -46,6 +46,9 @@ def register(sub) -> None:
                    "problems yet)")
     p.add_argument("--max-grf", type=float, metavar="BW",
                    help="peak normal force of any one contact, in body weights (default from the character, 3)")
+    p.add_argument("--max-loading-rate", type=float, metavar="BW_PER_S",
+                   help="how fast any contact's normal force may change, in body weights per second (default: "
+                        "no limit; 60 spreads a 3 body-weight stance over a few steps, as a soft contact does)")
     p.add_argument("--effort-fraction", type=float, default=PlanSettings.effort_fraction, metavar="F",
                    help="plan within this share of each joint's effort limit, leaving the rest to the "
                         f"feedback law (default {PlanSettings.effort_fraction})")
@@ -109,7 +112,7 @@ def settings_from_args(m, args) -> PlanSettings:
         height_band=args.height_band if args.height_band is not None else d.height_band,
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
-        max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        max_grf=args.max_grf if args.max_grf is not None else d.max_grf, max_loading_rate=getattr(args, "max_loading_rate", None),
         effort_fraction=args.effort_fraction, energy_stage=args.energy, no_slide=args.no_slide, contact_at_start=args.contact_at_start,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
