@@ -162,6 +162,19 @@ CAP_STEP = 5.0      # a capped stage bounds eps this many times lower than the l
 CAP_MAX_ITER = 300  # a capped stage that has not held its level by then is taken to fail
 
 
+def _eps(nlp: NLP, x: np.ndarray) -> float:
+    """The relaxation eps of the packed variables ``x``, body-weight metres."""
+    return float(x[nlp.vars.slice("eps")][0])
+
+
+def _resettled(nlp: NLP, **settings) -> NLP:
+    """``nlp`` with some settings changed (tolerances, iteration limits) and the same rows: its
+    derived constraint functions are reused, not rebuilt."""
+    out = replace(nlp, settings=nlp.settings.with_(**settings))
+    out.__dict__["_constraint_functions"] = nlp._constraint_functions
+    return out
+
+
 def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, stop=None, deadline=None,
                  quiet: bool = False, early: bool = True):
     """Re-solve ``nlp`` from ``x`` with the relaxation eps bounded above by ``cap`` (body-weight
@@ -175,8 +188,7 @@ def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, st
     lbw[sl] = np.minimum(lbw[sl], cap)
     x0 = x.copy()
     x0[sl] = np.minimum(x0[sl], cap)
-    capped = replace(nlp, settings=nlp.settings.with_(max_iter=min(nlp.settings.max_iter, CAP_MAX_ITER)))
-    capped.__dict__["_constraint_functions"] = nlp._constraint_functions   # same rows: reuse
+    capped = _resettled(nlp, max_iter=min(nlp.settings.max_iter, CAP_MAX_ITER))
     return solve(capped, x0, lbw=lbw, ubw=ubw, log_path=log_path, label="cap", mu_init=1e-6, stop=stop,
                  deadline=deadline, quiet=quiet, eps_target=cap if early else None, lam=lam)
 
@@ -277,27 +289,26 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         status, success, x = of.status, of.success, of.x
         lam = (of.lam_x, of.lam_g) if of.lam_x is not None and of.lam_g is not None else None
         interrupted = of.interrupted or of.status == "Maximum_WallTime_Exceeded"
-        if success and not interrupted and fine.vars.unpack(x)["eps"][0] > eps_cap:
+        if success and not interrupted and _eps(fine, x) > eps_cap:
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
             # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
             # a tighter tol, to the first iterate within 0.9 of the tolerance
-            eps1 = float(fine.vars.unpack(x)["eps"][0])
+            eps1 = _eps(fine, x)
             _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
                  quiet)
-            tight = replace(fine, settings=s.with_(tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER)))
-            tight.__dict__["_constraint_functions"] = fine._constraint_functions   # same rows: reuse
+            tight = _resettled(fine, tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER))
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
                        deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"])
             stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
             _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
-                 f"{fine.vars.unpack(ot.x)['eps'][0]:.2e}", quiet)
+                 f"{_eps(fine, ot.x):.2e}", quiet)
             interrupted = ot.interrupted or ot.status == "Maximum_WallTime_Exceeded"
             if ot.success or interrupted:
                 x, status = ot.x, ot.status if interrupted else status
                 lam = (ot.lam_x, ot.lam_g)
             else:
                 status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
-            level = float(fine.vars.unpack(x)["eps"][0])
+            level = _eps(fine, x)
             reached = level <= TIGHTEN_LAST * TOLERANCES["max_complementarity"]
             while not reached and not interrupted and lam is not None and level > eps_cap:
                 # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
@@ -306,20 +317,20 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 # multipliers; the Giraffe's cycle with --no-slide --land-first: 1.5e-4 to 4.7e-5 in
                 # 167 iterations, where the tighten stage had stopped at its limit; bench/NOTES.md)
                 level = max(eps_cap, level / CAP_STEP)
-                eps1 = float(fine.vars.unpack(x)["eps"][0])
+                eps1 = _eps(fine, x)
                 _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
                 oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
                                   deadline=deadline, quiet=quiet, early=s.stop_at_tolerance)
                 stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
                 _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
-                     f"{fine.vars.unpack(oc.x)['eps'][0]:.2e}", quiet)
+                     f"{_eps(fine, oc.x):.2e}", quiet)
                 interrupted = oc.interrupted or oc.status == "Maximum_WallTime_Exceeded"
                 if oc.success or interrupted:
                     x, lam = oc.x, (oc.lam_x, oc.lam_g)
                     status = oc.status if interrupted else f"{of.status} (after the cap stage at eps {level:.1e})"
                 if not oc.success:
                     break
-                level = min(level, float(fine.vars.unpack(x)["eps"][0]))
+                level = min(level, _eps(fine, x))
         if s.energy_stage and success and not interrupted:
             vals1 = fine.vars.unpack(x)
             stage1_energy = effort_energy(trajectory_from_values(m, fine, vals1, s.task))

@@ -111,8 +111,11 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
     ax.set_xlim(t[0], t[-1])
     name = Path(traj.character).stem if traj.character else "plan"
     d = traj.base_pos[-1] - traj.base_pos[0]
-    moved = (f"to ({d[0]:.2f}, {d[1]:.2f}) m, heading {np.degrees(base_yaw(traj)[-1] - base_yaw(traj)[0]):.0f} deg"
-             if top else f"{d[0]:.2f} m")
+    if top:
+        yaw = base_yaw(traj)
+        moved = f"to ({d[0]:.2f}, {d[1]:.2f}) m, heading {np.degrees(yaw[-1] - yaw[0]):.0f} deg"
+    else:
+        moved = f"{d[0]:.2f} m"
     fig.suptitle(title or f"{name}: {traj.mode}, {moved} in {t[-1]:.2f} s")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.stem + ".part" + out.suffix)

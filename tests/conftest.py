@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -43,3 +45,18 @@ def plan_dir(_runner_plan, tmp_path_factory) -> Path:
         if f.is_file():
             shutil.copy(f, out / f.name)
     return out
+
+
+@pytest.fixture
+def plan_cli_error(tmp_path):
+    """Run ``gaitforge plan finger_runner ARGS --out DIR`` in a fresh process; assert it fails with a
+    one-line message and writes nothing; return (that line, the whole stderr)."""
+    def run(*argv: str) -> tuple[str, str]:
+        out = tmp_path / "run"
+        r = subprocess.run([sys.executable, "-m", "gaitforge", "plan", "finger_runner", *argv, "--out", str(out)],
+                           capture_output=True, text=True, timeout=120)
+        lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+        assert r.returncode != 0 and len(lines) == 1, r.stderr
+        assert not out.exists()
+        return lines[0], r.stderr
+    return run

@@ -507,14 +507,9 @@ def test_cli_no_slide_and_land_first_set_the_contact_rules():
     assert settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--max-loading-rate", "60"])).max_loading_rate == 60
 
 
-def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(tmp_path):
-    out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "gaitforge", "plan", "finger_runner", "--max-loading-rate", "-5",
-                        "--out", str(out)], capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "--max-loading-rate" in lines[0] and "body weights per second" in lines[0], r.stderr
-    assert not out.exists()
+def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):
+    line, err = plan_cli_error("--max-loading-rate", "-5")
+    assert "--max-loading-rate" in line and "body weights per second" in line, err
 
 
 def test_tighten_stage_brings_eps_within_tolerance(runner, tmp_path):

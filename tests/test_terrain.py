@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -95,14 +93,9 @@ def test_bad_terrain_specs_say_what_is_wrong(spec, words, tmp_path):
     assert words in msg and "\n" not in msg
 
 
-def test_cli_bad_terrain_is_one_line_and_writes_nothing(tmp_path):
-    out = tmp_path / "run"
-    r = subprocess.run([sys.executable, "-m", "gaitforge", "plan", "finger_runner", "--terrain", "stairs:0.1",
-                        "--out", str(out)], capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and "stairs:RISE,RUN,X0" in lines[0], r.stderr
-    assert not out.exists()
+def test_cli_bad_terrain_is_one_line_and_writes_nothing(plan_cli_error):
+    line, err = plan_cli_error("--terrain", "stairs:0.1")
+    assert "stairs:RISE,RUN,X0" in line, err
 
 
 def test_character_file_terrain(tmp_path):

@@ -74,12 +74,9 @@ def test_heading_and_goal_fix_the_final_pose():
     (["--plane", "3d", "--turn-rate", "20"], "--turn-rate 20.0: is for a --cycle"),
     (["--plane", "3d", "--cycle", "--heading", "90"], "is for a reach task"),
 ])
-def test_bad_turning_options_are_one_line(argv, words, tmp_path):
-    r = subprocess.run([sys.executable, "-m", "gaitforge", "plan", "finger_runner", *argv, "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=120)
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode != 0 and len(lines) == 1 and words in lines[0], r.stderr
-    assert not (tmp_path / "o").exists()
+def test_bad_turning_options_are_one_line(argv, words, plan_cli_error):
+    line, err = plan_cli_error(*argv)
+    assert words in line, err
 
 
 def test_settings_refuse_turns_outside_3d():
