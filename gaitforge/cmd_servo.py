@@ -192,8 +192,9 @@ def _play_sim(args, smap, sched, stop=None) -> int:
     from hw_export.mockbus import MockBus
     from hw_export.preflight import plan_playback
     from hw_export.stream import default_log_path, play
-    from gaitforge.simbus import FrameClock, SimInputError, build_rig, summarise, write_summary
+    from gaitforge.simbus import FrameClock, SimInputError, build_rig, sim_servo_map, summarise, write_summary
 
+    smap = sim_servo_map(smap)
     if args.feedback:
         smap = smap.replace(mode="current", torque_feedforward=False)
     rig = build_rig(smap, character=args.character, plan_dir=args.plan, supply_voltage_v=smap.supply_v,

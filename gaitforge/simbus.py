@@ -17,6 +17,12 @@ from hw_export.servomap import ServoMap
 
 SIM_DT = 5e-4          # s, the physics step (as a replay's)
 GIF_FPS = 20.0         # frames per second of the animation (a GIF plays 10 ms multiples exactly)
+# ms, the player's read-timeout margin on the simulated bus (timeout = 2 x this + 2 ms per attempt). A
+# real servo answers in microseconds; the simulated one answers after the physics has caught up with the
+# bus clock, which on a loaded machine took 134 ms once (a 16 ms margin gives 3 attempts of 34 ms: the
+# player then stopped on "servo not answering", a fault of the simulator, not of a servo). A stall shows
+# as a late frame in the summary instead.
+SIM_LATENCY_MS = 250.0
 
 
 class SimInputError(ServoMapError):
@@ -33,6 +39,12 @@ class SimRig:
     traj: object = None
     report: dict | None = None
     gains: object = None
+
+
+def sim_servo_map(smap: ServoMap) -> ServoMap:
+    """``smap`` as the player should use it on the simulated bus: read timeouts that wait for the physics
+    (see SIM_LATENCY_MS); everything else unchanged."""
+    return smap.replace(latency_ms=max(float(smap.latency_ms), SIM_LATENCY_MS))
 
 
 def load_plan(plan_dir: Path):

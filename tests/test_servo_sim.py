@@ -190,6 +190,47 @@ def test_a_servo_that_stops_answering_mid_walk_ends_in_torque_off(fast_sdk, quad
     assert partial["completed"] is False and "servo 3 (front_right_hip)" in partial["fault"]
 
 
+@pytest.mark.timeout(90)
+def test_a_physics_stall_is_a_late_frame_not_a_silent_servo(fast_sdk, quad_plan, tmp_path):
+    """The simulated servos answer once the physics has caught up with the bus clock; a 0.3 s stall of
+    the physics (a loaded machine) outlasts a servo map's read timeouts (3 x 34 ms) and, with them, stops
+    the player on "no status packet". ``play --sim`` waits for the simulator instead (sim_servo_map)."""
+    import time
+
+    from gaitforge.simbus import build_rig, sim_servo_map
+
+    smap = load_servo_map(QUAD_SERVOS)
+    sched = Schedule.read_csv(quad_plan / "schedule.csv")
+    results = {}
+    for name, m in (("servo map", smap), ("simulated bus", sim_servo_map(smap))):
+        rig = build_rig(m, plan_dir=quad_plan)
+        step, stall = rig.plant.step, []
+
+        def slow_step(tau, step=step, stall=stall):
+            if stall:
+                stall.clear()
+                time.sleep(0.3)
+            step(tau)
+
+        rig.plant.step = slow_step
+
+        def on_tick(k, bus, stall=stall):
+            if k == 40:
+                stall.append(True)
+
+        with MockBus.from_servo_map(m, backend=rig.servos) as mb:
+            try:
+                results[name] = play(sched, m, port=mb.path, log_path=tmp_path / f"{len(results)}.csv", ramp_s=0.0,
+                                     on_tick=on_tick)
+            except ServoNotResponding as e:
+                results[name] = e
+    assert isinstance(results["servo map"], ServoNotResponding), results
+    done = results["simulated bus"]
+    assert not isinstance(done, Exception), done
+    assert done.completed and done.frames_sent == sched.n_frames
+    assert done.lateness_max_ms > 200.0                  # the stall is reported, as a late frame
+
+
 def test_plan_servos_respects_the_torque_speed_line(quad_plan):
     from planner.trajectory import Trajectory, load_report
 
