@@ -29,7 +29,7 @@ def settings(m, task: str) -> PlanSettings:
     d = m.planning
     return PlanSettings(task=task, distance=d.distance, speed=d.speed, nodes=40 if task == "cycle" else d.nodes,
                         hm=d.hm, mu=d.mu, friction_directions=d.friction_directions, mode=d.plane,
-                        height_band=d.height_band, max_grf=d.max_grf)
+                        height_band=d.height_band, max_grf=d.max_grf, max_loading_rate=d.max_loading_rate or None)
 
 
 def one(name: str, task: str, folder: Path) -> dict:

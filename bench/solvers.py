@@ -31,7 +31,8 @@ def run(cases, max_iter: int) -> list[dict]:
     rows = []
     for name, dist, nodes in cases:
         m = load_character(name)
-        s = PlanSettings(distance=dist, nodes=nodes, coarse_factor=1, max_iter=max_iter)
+        # FATROP cannot hold the loading-rate rows (they tie neighbouring steps' forces)
+        s = PlanSettings(distance=dist, nodes=nodes, coarse_factor=1, max_iter=max_iter, max_loading_rate=None)
         nlp = build_nlp(m, get_dynamics(m, s.mode), s)
         x0 = np.clip(nlp.vars.pack(_guess(nlp, m)), nlp.lbw, nlp.ubw)
         with tempfile.TemporaryDirectory() as d:

@@ -78,7 +78,8 @@ def random_creature(rng: np.random.Generator, idx: int):
 
 def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
-        land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage) -> list[dict]:
+        land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
+        max_loading_rate: float | None = PlanSettings.max_loading_rate) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     try:
@@ -97,7 +98,8 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
             t0 = time.perf_counter()
             try:
                 r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator, no_slide=no_slide,
-                                         contact_at_start=land_first, energy_stage=energy), folder / "plan",
+                                         contact_at_start=land_first, energy_stage=energy,
+                                         max_loading_rate=max_loading_rate), folder / "plan",
                          quiet=True)
                 row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                            solve_s=time.perf_counter() - t0,
@@ -149,13 +151,16 @@ def main(argv=None):
     ap.add_argument("--nodes", type=int, default=60)
     ap.add_argument("--hm", type=float, default=0.02)
     ap.add_argument("--integrator", default=PlanSettings.integrator)
-    ap.add_argument("--no-slide", action="store_true", help="as gaitforge plan --no-slide")
-    ap.add_argument("--land-first", action="store_true", help="as gaitforge plan --land-first")
+    ap.add_argument("--slide", action="store_true", help="as gaitforge plan --slide (the first round's rule)")
+    ap.add_argument("--no-land-first", action="store_true", help="as gaitforge plan --no-land-first (the first round's)")
     ap.add_argument("--energy", action="store_true", help="as gaitforge plan --energy")
+    ap.add_argument("--max-loading-rate", type=float, default=PlanSettings.max_loading_rate,
+                    help="as gaitforge plan --max-loading-rate (body weights per second; 0: no limit)")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
-    rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=a.no_slide, land_first=a.land_first,
-               energy=a.energy)
+    rate = a.max_loading_rate or None
+    rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=not a.slide,
+               land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate)
     conv = sum(r["converged"] for r in rows)
     ver = [r for r in rows if "verified" in r]
     causes = Counter(r.get("cause", "") for r in rows if not r["converged"])
@@ -168,8 +173,9 @@ def main(argv=None):
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
-    rules = "".join([", --no-slide" if a.no_slide else "", ", --land-first" if a.land_first else "",
-                     ", --energy" if a.energy else ""])
+    rules = "".join([", --slide" if a.slide else "", ", --no-land-first" if a.no_land_first else "",
+                     ", --energy" if a.energy else "",
+                     f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",
                 rows, COLUMNS, notes))
     return rows

@@ -42,13 +42,14 @@ def register(sub) -> None:
                    "gauss2, hermite_simpson, midpoint, backward (Euler), trapezoidal, forward (the method's paper)")
     p.add_argument("--solver", choices=["ipopt", "fatrop"], default="ipopt",
                    help="the fine stage's solver: ipopt (default) or fatrop (stage-wise Riccati interior point, "
-                   "collocation transcriptions and reach tasks only; experimental: it does not converge on these "
-                   "problems yet)")
+                   "collocation transcriptions and reach tasks only, and without the loading-rate limit; experimental: it "
+                   "does not converge on these problems yet)")
     p.add_argument("--max-grf", type=float, metavar="BW",
                    help="peak normal force of any one contact, in body weights (default from the character, 3)")
     p.add_argument("--max-loading-rate", type=float, metavar="BW_PER_S",
-                   help="how fast any contact's normal force may change, in body weights per second (default: "
-                        "no limit; 60 spreads a 3 body-weight stance over a few steps, as a soft contact does)")
+                   help="how fast any contact's normal force may change, in body weights per second (default "
+                        "from the character, 60: a 3 body-weight stance loads over a few 20 ms steps; no limit with --servos "
+                        "or --solver fatrop; 0 = no limit)")
     p.add_argument("--effort-fraction", type=float, default=PlanSettings.effort_fraction, metavar="F",
                    help="plan within this share of each joint's effort limit, leaving the rest to the "
                         f"feedback law (default {PlanSettings.effort_fraction})")
@@ -56,12 +57,21 @@ def register(sub) -> None:
                    help="penalise torque changes between steps with weight W (e.g. 0.1): less chatter, "
                         "lower cost of transport, about 1.3x solve time")
     p.add_argument("--energy", action="store_true", help="second stage: minimise sum tau^2 h at the stage-1 eps")
-    p.add_argument("--no-slide", action="store_true",
-                   help="loaded feet must not slide (by default they may, on the friction cone, as Coulomb allows)")
-    p.add_argument("--land-first", dest="contact_at_start", action="store_true",
-                   help="a step's force needs its foot on the ground at both of its nodes: a foot lands, then "
-                        "loads (by default a step may carry force while its foot is still falling in); with "
-                        "--no-slide the Finger Runner's 8 m sprint replays in MuJoCo (bench/NOTES.md)")
+    rules = p.add_mutually_exclusive_group()
+    rules.add_argument("--no-slide", dest="slide", action="store_false",
+                       help="loaded feet must not slide (the default, except with --servos)")
+    rules.add_argument("--slide", dest="slide", action="store_true",
+                       help="loaded feet may slide on the friction cone, as Coulomb allows (the first round's rule, "
+                            "and the default with --servos, where the servo_quad walked through its servos only so; "
+                            "the first round's sprints carried force on sliding feet that MuJoCo does not reproduce)")
+    land = p.add_mutually_exclusive_group()
+    land.add_argument("--land-first", dest="contact_at_start", action="store_true",
+                      help="a step's force needs its foot on the ground at both of its nodes: a foot lands, then "
+                           "loads (the default, except with --servos)")
+    land.add_argument("--no-land-first", dest="contact_at_start", action="store_false",
+                      help="a step may carry force while its foot is still falling in (the first round's rule, and "
+                           "the default with --servos)")
+    p.set_defaults(slide=None, contact_at_start=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
     p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
@@ -112,11 +122,31 @@ def settings_from_args(m, args) -> PlanSettings:
         height_band=args.height_band if args.height_band is not None else d.height_band,
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
-        max_grf=args.max_grf if args.max_grf is not None else d.max_grf, max_loading_rate=getattr(args, "max_loading_rate", None),
-        effort_fraction=args.effort_fraction, energy_stage=args.energy, no_slide=args.no_slide, contact_at_start=args.contact_at_start,
+        max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        **contact_rules(args, d),
+        effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
         terrain=terrain_of(m, getattr(args, "terrain", None))).validate()
+
+
+def contact_rules(args, d) -> dict:
+    """no_slide, contact_at_start and max_loading_rate from the command line, else the defaults: the
+    settings' rules and the character's loading rate, except where measured otherwise. With --servos
+    (a plan for position-controlled servos) the first round's rules: through its simulated servos the
+    servo_quad walked 59-100% of its planned distance under them and 0.3-16% under the new ones (40, 36
+    and 44 nodes; both plans replay under their own law in MuJoCo; bench/NOTES.md, seventh session).
+    FATROP cannot hold the loading-rate rows (they tie neighbouring steps' forces). A loading rate of 0
+    (command line or character file) is no limit; with --servos or fatrop a character file's rate is
+    not used either (give --max-loading-rate)."""
+    servo = getattr(args, "servos", None) is not None
+    rate = args.max_loading_rate
+    if rate is None:
+        rate = 0 if (servo or args.solver == "fatrop") else d.max_loading_rate
+    return {"no_slide": (not args.slide) if args.slide is not None else (not servo and PlanSettings.no_slide),
+            "contact_at_start": args.contact_at_start if args.contact_at_start is not None
+            else (not servo and PlanSettings.contact_at_start),
+            "max_loading_rate": None if rate == 0 else rate}
 
 
 def _goal(text: str | None) -> tuple[float, float] | None:

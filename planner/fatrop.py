@@ -47,6 +47,10 @@ class StageLayout:
 
 def stage_layout(nlp: NLP) -> StageLayout:
     """The stage-wise ordering of ``nlp``'s variables."""
+    if nlp.settings.max_loading_rate is not None:
+        raise PlannerInputError("--solver fatrop: the loading-rate limit ties each step's forces to the next "
+                                "step's, which FATROP's stage-wise form cannot hold; add --max-loading-rate 0 or "
+                                "use --solver ipopt")
     if int(nlp.g_task.shape[0]):
         raise PlannerInputError("--solver fatrop: a cycle's periodicity couples the first and last stages, which "
                                 "FATROP's stage-wise form cannot hold; use --solver ipopt (or auto)")

@@ -338,12 +338,22 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             ubw[fine.vars.slice("eps")] = max(vals1["eps"][0], 1e-9)
             lbw[fine.vars.slice("eps")] = 0.0
             f2 = fine.energy_expr / (fine.scales.mg * fine.scales.length) ** 2
+            # warm-started from the last stage's multipliers at a small barrier: from the same point IPOPT
+            # then needs fewer iterations and stops at lower effort than from a cold start at mu 1e-4
+            # (Finger Runner cycle 192 against 234 iterations, cost of transport 0.54 against 0.82;
+            # Canine cycle 86 against 89, 0.96 against 1.12; bench/NOTES.md)
             oe = solve(fine, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
-                       mu_init=1e-4, stop=stop, deadline=deadline, quiet=quiet)
+                       mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam)
             stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
                                  stage1_eps=float(vals1["eps"][0])))
             _log(f"  energy stage: {oe.status} after {oe.iterations} iterations, {oe.wall:.1f} s", quiet)
-            if oe.success:
+            if oe.success and _worse_residuals(m, s, fine, dyn, x, oe.x):
+                # eps bounds the complementarity rows, not every residual as the check measures it: a
+                # 16-node plan's energy stage took its stick-slip from 2e-5 to 1.7e-4, over tolerance
+                status = f"{status} (energy stage: a residual over tolerance; stage-1 result kept)"
+                _log("  energy stage: its result breaks a residual the stage-1 result meets; stage-1 result kept",
+                     quiet)
+            elif oe.success:
                 x = oe.x
             else:
                 status = f"{status} (energy stage: {oe.status}; stage-1 result kept)"
@@ -351,6 +361,17 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     vals = fine.vars.unpack(x)
     traj = trajectory_from_values(m, fine, vals, s.task)
     return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all)
+
+
+def _worse_residuals(m, s, nlp, dyn, x_before: np.ndarray, x_after: np.ndarray) -> bool:
+    """True when ``x_after`` fails a residual tolerance that ``x_before`` meets."""
+    def within(x):
+        traj = trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task)
+        return compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
+                                 friction_directions=s.friction_directions).within_tolerance()
+
+    before, after = within(x_before), within(x_after)
+    return any(ok and not after[k] for k, ok in before.items())
 
 
 def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:

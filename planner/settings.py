@@ -20,7 +20,13 @@ class PlanSettings:
     ``radau3`` (default: Radau IIA collocation, order 5, so each step is the continuous motion under its
     held torque and force), ``radau2``, ``gauss2``, ``hermite_simpson``, ``midpoint``, ``backward``
     Euler (the first round's), ``trapezoidal`` or ``forward`` Euler (the method's paper). ``max_grf``
-    bounds each contact's normal force in body weights (animals and robots take about 2-3).
+    bounds each contact's normal force in body weights (animals and robots take about 2-3) and
+    ``max_loading_rate`` how fast it may change (body weights per second). The contact rules by default:
+    a loaded foot does not slide (``no_slide``) and a step carries force only with its foot on the ground
+    at both of its nodes (``contact_at_start``). Under the first round's rules (False, False, no rate
+    limit) the sprints carried force on feet that hover and slide, two of the four characters' cycles
+    failed a perturbation in MuJoCo and the Canine's 8 m sprint did not converge (bench/NOTES.md,
+    seventh session; ``gaitforge plan --servos`` keeps them, measured there too).
     """
 
     task: str = "reach"
@@ -38,8 +44,9 @@ class PlanSettings:
     integrator: str = "radau3"             # a name of planner.transcription.TRANSCRIPTIONS
     coarse_integrator: str | None = "backward"   # the coarse stage's transcription (None: as the fine one)
     max_grf: float | None = 3.0            # body weights: peak normal force of any one contact (None: 20)
-    max_loading_rate: float | None = None  # body weights per second: how fast a contact's force may change
-    contact_at_start: bool = False         # a step's force needs its contact on the ground at both of its
+    max_loading_rate: float | None = 60.0  # body weights per second: how fast a contact's force may change
+                                           # (None: no limit)
+    contact_at_start: bool = True          # a step's force needs its contact on the ground at both of its
                                            # nodes: a foot lands, then loads (no force while it falls in)
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
@@ -69,7 +76,7 @@ class PlanSettings:
     reg_weight: float = 1e-3
     grf_weight: float = 0.0                # weight of the mean square normal force (body weights^2)
     smooth_weight: float = 0.0             # weight of sum (u[k+1] - u[k])^2 / N: less torque chatter
-    no_slide: bool = False                 # loaded feet must not slide: F_z x slip speed <= eps as well
+    no_slide: bool = True                  # loaded feet must not slide: F_z x slip speed <= eps as well
     verbose: bool = False
     pitch_limit: float = 0.5               # base pitch (and roll in 3d) within +- this of the start, rad
     guess: str = "gait"                    # gait: legs swing in alternation; still: pose held
@@ -107,7 +114,8 @@ class PlanSettings:
                     and isinstance(item[1], (int, float)) and math.isfinite(item[1]) and item[1] >= 0):
                 raise PlannerInputError(f"torque-speed line {item!r}: must be (joint name, slope >= 0 N m s/rad)")
         if self.max_loading_rate is not None and not (math.isfinite(self.max_loading_rate) and self.max_loading_rate > 0):
-            bad("max_loading_rate", "must be a positive number of body weights per second")
+            bad("max_loading_rate", "must be a positive number of body weights per second (0 on the command line "
+                "or in a character file: no limit)")
         if self.max_grf is not None and not (math.isfinite(self.max_grf) and self.max_grf > 0):
             bad("max_grf", "must be a positive number of body weights")
         if not (isinstance(self.nodes, int) and 4 <= self.nodes <= 5000):
@@ -128,6 +136,9 @@ class PlanSettings:
             bad("friction_directions", "needs at least 3 in 3d")
         if self.solver not in ("ipopt", "fatrop"):
             bad("solver", "must be ipopt or fatrop")
+        if self.solver == "fatrop" and self.max_loading_rate is not None:
+            bad("solver", "fatrop cannot hold the loading-rate limit (its rows tie neighbouring steps' forces): add "
+                "--max-loading-rate 0 or use ipopt")
         if self.solver == "fatrop" and self.task == "cycle":
             bad("solver", "fatrop cannot hold a cycle's periodicity (it couples the first and last stages): use ipopt")
         if self.guess not in ("still", "gait"):

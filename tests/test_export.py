@@ -409,7 +409,8 @@ def test_frame_grid_whole_frames_per_cycle_period(plans):
         n = round(traj.t[-1] * fps)
         assert pose.n_frames == 3 * n + 1
         assert pose.frame_time * n == pytest.approx(traj.t[-1], rel=1e-12)
-        assert abs(1 / pose.frame_time - fps) <= fps / (2 * n) + 1e-9
+        # n is the nearest whole number of frames to T fps, so the rate is off by at most half a frame per T
+        assert abs(1 / pose.frame_time - fps) <= 0.5 / traj.t[-1] + 1e-9
 
 
 def test_euler_zxy_round_trip():

@@ -20,7 +20,7 @@ from urdf_io import load_character
 @pytest.fixture(scope="module")
 def solved(tmp_path_factory):
     m = load_character("finger_runner")
-    s = PlanSettings(distance=0.3, nodes=12, coarse_factor=1)
+    s = PlanSettings(distance=0.3, nodes=12, coarse_factor=1, max_loading_rate=None)   # its rows couple stages
     nlp = build_nlp(m, get_dynamics(m, s.mode), s)
     x0 = np.clip(nlp.vars.pack(_guess(nlp, m)), nlp.lbw, nlp.ubw)
     o = solve(nlp, x0, log_path=tmp_path_factory.mktemp("fatrop") / "solver.log", label="ipopt", quiet=True)
@@ -70,9 +70,13 @@ def test_refusals_name_the_reason():
     m = load_character("finger_runner")
     dyn = get_dynamics(m, "sagittal")
     with pytest.raises(PlannerInputError, match="implicit"):
-        be = build_nlp(m, dyn, PlanSettings(distance=0.3, nodes=6, integrator="backward"))
+        be = build_nlp(m, dyn, PlanSettings(distance=0.3, nodes=6, integrator="backward", max_loading_rate=None))
         _stage_function(be, stage_layout(be))
     with pytest.raises(PlannerInputError, match="periodicity"):
-        PlanSettings(task="cycle", solver="fatrop").validate()
+        PlanSettings(task="cycle", solver="fatrop", max_loading_rate=None).validate()
     with pytest.raises(PlannerInputError, match="periodicity"):
-        stage_layout(build_nlp(m, dyn, PlanSettings(task="cycle", nodes=6)))
+        stage_layout(build_nlp(m, dyn, PlanSettings(task="cycle", nodes=6, max_loading_rate=None)))
+    with pytest.raises(PlannerInputError, match="loading-rate limit ties each step's forces"):
+        stage_layout(build_nlp(m, dyn, PlanSettings(distance=0.3, nodes=6)))
+    with pytest.raises(PlannerInputError, match="loading-rate"):
+        PlanSettings(solver="fatrop", max_loading_rate=60.0).validate()

@@ -94,7 +94,7 @@ def test_linearisation_is_the_derivative_of_the_plans_own_step(planned):
 @pytest.mark.mujoco
 def test_replay_depends_on_the_gains(planned):
     pytest.importorskip("mujoco")
-    from sim_playback.replay import ReplaySettings, length_scale, replay
+    from sim_playback.replay import PERTURBATIONS, ReplaySettings, length_scale, replay
 
     m, r, out = planned
     tr, g = r.trajectory, Gains.load(out / "gains.npz")
@@ -103,7 +103,13 @@ def test_replay_depends_on_the_gains(planned):
     good = replay(tr, m, s, length=L, gains=g)
     assert good.verifies, (good.distance_ratio, good.fell_reason)
     zeroed = replay(tr, m, s, length=L, gains=g.scaled(0.0))
-    assert not zeroed.verifies and zeroed.max_joint_error > 3 * good.max_joint_error
+    assert zeroed.max_joint_error > 3 * good.max_joint_error
+    # with the contact rules (feet that stick and land before they load) this short plan even replays
+    # open loop, 3.5x further off; with every mass 10% off only the law keeps it up
+    for pert in PERTURBATIONS[:2]:
+        sp = replace(s, perturbation=pert)
+        with_law, without = replay(tr, m, sp, length=L, gains=g), replay(tr, m, sp, length=L, gains=g.scaled(0.0))
+        assert with_law.verifies and not without.verifies, (pert.name, with_law.distance_ratio, without.fell_reason)
     rng = np.random.default_rng(0)
     noisy = replace(g, K=g.K * rng.uniform(-1.0, 3.0, g.K.shape))
     bad = replay(tr, m, s, length=L, gains=noisy)

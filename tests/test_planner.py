@@ -256,18 +256,31 @@ def test_servo_map_for_missing_joints_is_refused(tmp_path, capsys):
 
 
 def test_energy_stage_lowers_effort_at_the_same_eps(runner, tmp_path):
-    r = plan(runner, PlanSettings(nodes=16, distance=0.4, energy_stage=True), tmp_path, quiet=True)
+    r = plan(runner, PlanSettings(nodes=20, distance=0.4, energy_stage=True), tmp_path / "a", quiet=True)
     assert r.converged, r.status
     st = r.report["stages"][-1]
     assert st["stage"] == "energy" and st["status"] == "Solve_Succeeded"
-    assert r.report["effort_energy"] < st["stage1_energy"]
+    assert r.report["effort_energy"] < 0.5 * st["stage1_energy"]          # measured: 8.0 against 30.5
     assert r.report["eps"] <= st["stage1_eps"] + 1e-8  # IPOPT relaxes bounds by 1e-8
+
+
+def test_energy_stage_result_that_breaks_a_residual_is_not_kept(runner, tmp_path):
+    """The energy stage bounds eps, not every residual as the check measures it: on this 16-node plan
+    (its eps at 0.92 of the tolerance after the tighten stage) it took the stick-slip from 2e-5 to
+    1.7e-4, over tolerance, so the plan keeps its stage-1 result and says so."""
+    r = plan(runner, PlanSettings(nodes=16, distance=0.4, energy_stage=True), tmp_path, quiet=True)
+    st = r.report["stages"][-1]
+    assert st["stage"] == "energy" and st["status"] == "Solve_Succeeded"
+    assert r.converged and all(r.report["within_tolerance"].values())
+    assert "stage-1 result kept" in r.status
+    assert r.report["effort_energy"] == pytest.approx(st["stage1_energy"], rel=1e-9)
 
 
 @pytest.mark.parametrize("integrator", ["forward", "midpoint", "trapezoidal", "backward", "radau2", "gauss2",
                                         "hermite_simpson"])
 def test_other_integrators_converge_and_check(runner, tmp_path, integrator):
-    r = plan(runner, PlanSettings(nodes=20, distance=0.5, integrator=integrator), tmp_path, quiet=True)
+    # 24 nodes: at 20 the midpoint rule with --land-first stops at eps 2e-4 (feet must land before they load)
+    r = plan(runner, PlanSettings(nodes=24, distance=0.5, integrator=integrator), tmp_path, quiet=True)
     assert r.converged, r.status
     # the residuals are recomputed with the plan's own integrator: another one would not fit
     dyn = get_dynamics(runner, "sagittal")
@@ -444,7 +457,7 @@ def test_sagittal_mode_keeps_sliders_in_the_plane():
 
 @pytest.mark.parametrize("kw", [dict(), dict(task="cycle", integrator="midpoint", smooth_weight=0.1, no_slide=True),
                                 dict(mode="3d", integrator="forward"),
-                                dict(no_slide=True, contact_at_start=True)])
+                                dict(no_slide=False, contact_at_start=False, max_loading_rate=None)])   # the first round's
 def test_assembled_derivatives_equal_casadi_ad(runner, kw):
     """IPOPT gets Jacobian and Hessian assembled from one interval's; they must equal AD on the whole NLP."""
     import casadi as ca
@@ -473,7 +486,7 @@ def test_assembled_derivatives_equal_casadi_ad(runner, kw):
 
 
 def test_no_slide_keeps_loaded_feet_still_and_land_first_loads_only_landed_feet(runner, tmp_path):
-    """--no-slide adds F_z x slip <= eps: a loaded foot sticks (by default it may slide on the cone);
+    """--no-slide adds F_z x slip <= eps: a loaded foot sticks (with --slide it may slide on the cone);
     --land-first (contact_at_start) adds z F_z <= eps at each step's start node as well as its end, so
     no force reaches a foot that is still falling onto the ground."""
     r = plan(runner, PlanSettings(task="cycle", speed=0.8, nodes=24, no_slide=True, contact_at_start=True),
@@ -490,21 +503,43 @@ def test_no_slide_keeps_loaded_feet_still_and_land_first_loads_only_landed_feet(
     assert r.report["residuals"]["sliding_events"] == 0
 
 
-def test_cli_no_slide_and_land_first_set_the_contact_rules():
-    """The defaults are the settings' (loaded feet may slide, force may come while a foot falls in);
-    --no-slide and --land-first switch each rule."""
+def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
+    """The defaults are the settings' (loaded feet stick, force only on landed feet, loading rate 60 bw/s);
+    --slide, --no-land-first and --max-loading-rate 0 give the first round's rules back; a character
+    file's [planning] max_loading_rate sets the character's default and the command line overrides it."""
     from gaitforge.cli import build_parser
     from gaitforge.cmd_plan import settings_from_args
-    from urdf_io import load_character
+    from urdf_io import characters_dir, load_character
 
     m = load_character("finger_runner")
     ap = build_parser()
     d = settings_from_args(m, ap.parse_args(["plan", "finger_runner"]))
-    assert (d.no_slide, d.contact_at_start) == (PlanSettings.no_slide, PlanSettings.contact_at_start) == (False, False)
-    o = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-slide", "--land-first"]))
-    assert (o.no_slide, o.contact_at_start) == (True, True)
-    assert d.max_loading_rate is None
-    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--max-loading-rate", "60"])).max_loading_rate == 60
+    assert (d.no_slide, d.contact_at_start) == (PlanSettings.no_slide, PlanSettings.contact_at_start) == (True, True)
+    assert d.max_loading_rate == PlanSettings.max_loading_rate == m.planning.max_loading_rate == 60.0
+    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-slide", "--land-first"])) == d
+    o = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--slide", "--no-land-first",
+                                             "--max-loading-rate", "0"]))
+    assert (o.no_slide, o.contact_at_start, o.max_loading_rate) == (False, False, None)
+    with pytest.raises(SystemExit):                       # one rule, one answer
+        ap.parse_args(["plan", "finger_runner", "--slide", "--no-slide"])
+    src = characters_dir() / "finger_runner" / "finger_runner.toml"
+    toml = tmp_path / "finger_runner.toml"
+    text = src.read_text().replace("[planning]", "[planning]\nmax_loading_rate = 0", 1)
+    toml.write_text(text.replace('urdf = "', f'urdf = "{src.parent}/', 1))
+    m0 = load_character(toml)
+    assert m0.planning.max_loading_rate == 0
+    assert settings_from_args(m0, ap.parse_args(["plan", str(toml)])).max_loading_rate is None
+    assert settings_from_args(m0, ap.parse_args(["plan", str(toml), "--max-loading-rate", "40"])).max_loading_rate == 40
+    # a plan for position-controlled servos keeps the first round's rules unless told (bench/NOTES.md)
+    servos = str(characters_dir() / "finger_runner" / "servos.toml")
+    sv = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--servos", servos]))
+    assert (sv.no_slide, sv.contact_at_start, sv.max_loading_rate) == (False, False, None)
+    sv = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--servos", servos, "--no-slide", "--land-first",
+                                              "--max-loading-rate", "50"]))
+    assert (sv.no_slide, sv.contact_at_start, sv.max_loading_rate) == (True, True, 50)
+    # FATROP cannot hold the loading-rate rows: without a rate given, none
+    fs = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--solver", "fatrop"]))
+    assert fs.max_loading_rate is None and (fs.no_slide, fs.contact_at_start) == (True, True)
 
 
 def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):

@@ -149,9 +149,11 @@ def test_verify_fails_when_torques_are_scaled_to_30_percent(weak_dir, tmp_path, 
     assert code == exitcodes.VERIFY_FAILED
     assert "NOT verified" in text
     v = json.loads(js.read_text())
-    # the replay itself fails (not only the residuals, which a 30% torque plan also breaks)
-    assert "distance" in v["failed"] and "residuals" in v["failed"]
-    assert v["replay_pd"]["distance_ratio"] < 0.9
+    # the residuals and the step check catch it, and so does the replay on the torques alone (under the
+    # plan's own LQR, or a joint PD, this short plan is carried its distance all the same: feedback makes
+    # up the missing torque)
+    assert "residuals" in v["failed"] and "steps" in v["failed"]
+    assert v["replay_open_loop"]["distance_ratio"] < 0.9 or v["replay_open_loop"]["fell"]
     # short replays from the plan's own states catch the wrong torques too (a diagnostic line)
     assert not v["locally_consistent"]
     assert [c for c in v["checks"] if c["name"] == "local"][0] == {**[c for c in v["checks"] if c["name"] == "local"][0],

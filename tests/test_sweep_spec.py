@@ -250,6 +250,20 @@ def test_base_settings_cycle_defaults_to_40_nodes(tmp_path):
     assert s.task == "cycle" and s.nodes == 40
 
 
+def test_base_settings_take_the_loading_rate_as_the_command_line_does(tmp_path):
+    """The character's 60 bw/s by default; [plan] max_loading_rate = 0 is no limit (TOML has no null);
+    solver = "fatrop" drops it unless given (FATROP cannot hold its rows)."""
+    from urdf_io import load_character
+
+    m = load_character("finger_runner")
+    vary = "[[vary]]\nname = \"v\"\nkind = \"mu\"\nvalues = [0.5, 1.0]\n"
+    assert base_settings(load_spec(write(tmp_path, PLAN + vary)), m).max_loading_rate == 60.0
+    assert base_settings(load_spec(write(tmp_path, PLAN + "max_loading_rate = 0\n" + vary)), m).max_loading_rate is None
+    assert base_settings(load_spec(write(tmp_path, PLAN + "max_loading_rate = 45\n" + vary)), m).max_loading_rate == 45
+    s = base_settings(load_spec(write(tmp_path, PLAN.replace('"backward"', '"radau3"') + 'solver = "fatrop"\n' + vary)), m)
+    assert s.solver == "fatrop" and s.max_loading_rate is None
+
+
 def test_csv_header_is_the_contract(tmp_path):
     cols = ["leg_scale", "payload"] + list(RESULT_COLUMNS)
     with ResultStore(tmp_path, cols):

@@ -122,7 +122,8 @@ def test_a_turning_cycle_loops(tmp_path, _private_dynamics_cache):
 
 def test_3d_slip_rows_sum_to_the_dissipation_gap():
     """The 3d friction complementarity row equals cone x gamma + sum_d beta_d x slide_d (so each term, all
-    >= 0, is within eps) and the sagittal rows are the K + 1 per-direction products as before."""
+    >= 0, is within eps) and the sagittal rows are the K + 1 per-direction products as before (the
+    no-slide row, F_z x gamma, is counted apart: it is there by default)."""
     from planner.constraints import friction_rows
     from planner.dynamics import get_dynamics
     from planner.nlp import friction_directions, initial_pose, interval_symbols, plan_scales
@@ -133,7 +134,7 @@ def test_3d_slip_rows_sum_to_the_dissipation_gap():
     for mode, n_comp in (("3d", 1), ("sagittal", 3)):
         m = hopper(mode)
         dyn = get_dynamics(m, mode)
-        s = PlanSettings(mode=mode, nodes=8)
+        s = PlanSettings(mode=mode, nodes=8, no_slide=False)
         dirs = friction_directions(mode, s.friction_directions)
         sc = plan_scales(m, dyn, initial_pose(m, dyn))
         loc, x = interval_symbols(m, dyn, s, sc, dirs, get_transcription("backward"))

@@ -143,18 +143,19 @@ def test_a_zeroed_law_changes_the_replay_and_is_open_loop(case, pd_law):
 
 
 def test_a_stiff_law_shortens_the_step_and_stays_stable(case, monkeypatch):
-    """Ten times the PD: unstable at the default 0.5 ms (MuJoCo steps applied forces explicitly), fine at
-    the step the law's gains ask for."""
+    """Twenty times the PD: unstable at the default 0.5 ms (MuJoCo steps applied forces explicitly), fine
+    at the step the law's gains ask for. (Ten times sat at the edge: it blew up on the first round's
+    plans, not on today's.)"""
     import sim_playback.replay as rp
 
     traj, morph, L, _ = case
     kp, kd = ReplaySettings().gains(traj.mass, L)
-    stiff = pd_gains(traj, 10 * kp, 10 * kd)
+    stiff = pd_gains(traj, 20 * kp, 20 * kd)
     s = ReplaySettings(clip_effort=False)
     rep = replay(traj, morph, s, length=L, gains=stiff)
     soft = replay(traj, morph, s, length=L, gains=pd_gains(traj, kp, kd))
     assert rep.settings.dt < 2.5e-4 and soft.settings.dt == s.dt
-    # ten times the gains track better on the whole (the worst instant is a touch-down either way)
+    # twenty times the gains track better on the whole (the worst instant is a touch-down either way)
     assert not rep.fell and np.abs(rep.joint_error).mean() < 0.7 * np.abs(soft.joint_error).mean(), (
         np.abs(rep.joint_error).mean(), np.abs(soft.joint_error).mean())
     monkeypatch.setattr(rp, "stable_dt", lambda mujoco, model, qpos, law, dt: dt)

@@ -20,6 +20,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     [planning]
     plane = "sagittal"; height_band = 0.4; mu = 5.0; distance = 8.0; speed = 1.0
     nodes = 150; hm = 0.02; friction_directions = 10
+    max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)
 """
 from __future__ import annotations
 
@@ -52,7 +53,8 @@ CONTACT_KEYS = {"link", "point", "name"}
 JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
-                  "nodes": int, "hm": float, "friction_directions": int, "max_grf": float, "terrain": dict}
+                  "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
+                  "max_loading_rate": float, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 
 

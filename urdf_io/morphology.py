@@ -73,7 +73,8 @@ class PlanningDefaults:
     sagittal | 3d; ``height_band`` m about the initial base height; ``mu`` friction coefficient;
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
     scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
-    the peak normal force of one contact, body weights."""
+    the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
+    body weights per second (0: no limit)."""
 
     plane: str = "sagittal"
     height_band: float = 0.4
@@ -84,6 +85,7 @@ class PlanningDefaults:
     hm: float = 0.02
     friction_directions: int = 10
     max_grf: float = 3.0               # body weights: peak normal force of any one contact
+    max_loading_rate: float = 60.0     # body weights per second: how fast it may change (0: no limit)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

@@ -34,12 +34,16 @@ class Design:
 
 def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     """The character's planning defaults, overridden by the spec's [plan] (cycle: 40 nodes by default,
-    as `gaitforge plan --cycle`)."""
+    as `gaitforge plan --cycle`; max_loading_rate 0 is no limit, and none by default with solver
+    fatrop, as on the command line). The contact rules are the settings' defaults, also for a servo
+    vary (`gaitforge plan --servos` keeps the first round's; give them in [plan] to match it)."""
     d = m.planning
     plan = dict(spec.plan)
+    if plan.get("max_loading_rate") == 0 or (plan.get("solver") == "fatrop" and "max_loading_rate" not in plan):
+        plan["max_loading_rate"] = None
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=d.hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=d.height_band,
-                     max_grf=d.max_grf)
+                     max_grf=d.max_grf, max_loading_rate=d.max_loading_rate or None)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
