@@ -233,6 +233,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     t_dyn = time.perf_counter() - t0
     _log(f"{m.name}: {s.mode}, {dyn.layout.nq} coordinates, {len(m.contacts)} contacts; dynamics "
          f"{'loaded' if dyn.from_cache else 'built'} in {t_dyn * 1e3:.0f} ms", quiet)
+    _log(f"  contact rules: {contact_rules_text(s)}", quiet)
     t0 = time.perf_counter()
     fine = build_nlp(m, dyn, s)
     t_nlp = time.perf_counter() - t0
@@ -361,6 +362,15 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     vals = fine.vars.unpack(x)
     traj = trajectory_from_values(m, fine, vals, s.task)
     return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all)
+
+
+def contact_rules_text(s: PlanSettings) -> str:
+    """The contact rules of ``s`` in words, for the progress lines."""
+    return ", ".join([
+        "loaded feet stick" if s.no_slide else "loaded feet may slide on the cone",
+        "feet land before they load" if s.contact_at_start else "force may come while a foot falls in",
+        f"force changes at most {s.max_loading_rate:g} bw/s" if s.max_loading_rate else "no loading-rate limit",
+        f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"])
 
 
 def _worse_residuals(m, s, nlp, dyn, x_before: np.ndarray, x_after: np.ndarray) -> bool:

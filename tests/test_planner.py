@@ -578,3 +578,13 @@ def test_cap_stage_takes_over_when_the_tighten_stage_fails(runner, tmp_path, mon
     assert r.converged and r.report["eps"] <= cap + 1e-12, r.status
     assert "cap stage" in r.status
     assert any(p.stat().st_size > 0 for p in tmp_path.glob("solver_cap*.log"))
+
+
+def test_progress_lines_name_the_contact_rules():
+    from planner.plan import contact_rules_text
+
+    assert contact_rules_text(PlanSettings()) == ("loaded feet stick, feet land before they load, force changes at "
+                                                  "most 60 bw/s, at most 3 bw per contact")
+    old = PlanSettings(no_slide=False, contact_at_start=False, max_loading_rate=None, max_grf=None)
+    assert contact_rules_text(old) == ("loaded feet may slide on the cone, force may come while a foot falls in, "
+                                       "no loading-rate limit, no force cap")
