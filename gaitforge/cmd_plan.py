@@ -140,13 +140,19 @@ def contact_rules(args, d) -> dict:
     (command line or character file) is no limit; with --servos or fatrop a character file's rate is
     not used either (give --max-loading-rate)."""
     servo = getattr(args, "servos", None) is not None
-    rate = args.max_loading_rate
-    if rate is None:
-        rate = 0 if (servo or args.solver == "fatrop") else d.max_loading_rate
     return {"no_slide": (not args.slide) if args.slide is not None else (not servo and PlanSettings.no_slide),
             "contact_at_start": args.contact_at_start if args.contact_at_start is not None
             else (not servo and PlanSettings.contact_at_start),
-            "max_loading_rate": None if rate == 0 else rate}
+            "max_loading_rate": loading_rate(args.max_loading_rate, None if servo else d.max_loading_rate,
+                                             args.solver)}
+
+
+def loading_rate(given: float | None, default: float | None, solver: str) -> float | None:
+    """The loading-rate limit a plan takes (PlanSettings.max_loading_rate, bw/s or None): ``given`` (the
+    command line's or a sweep spec's) if set, else ``default`` (the character's), none with FATROP,
+    which cannot hold its rows; 0 from a user or a character file is no limit."""
+    rate = given if given is not None else (None if solver == "fatrop" else default)
+    return None if rate == 0 else rate
 
 
 def _goal(text: str | None) -> tuple[float, float] | None:

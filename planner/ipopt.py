@@ -36,6 +36,16 @@ class SolveOutcome:
     stats: dict = field(default_factory=dict)
     t_first: float | None = None      # time.monotonic() of the first iterate (None: there was none)
 
+    @property
+    def halted(self) -> bool:
+        """Stopped from outside (Ctrl-C, stop event) or by its wall-clock limit: the plan ends here."""
+        return self.interrupted or self.status == "Maximum_WallTime_Exceeded"
+
+    @property
+    def lam(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lam_x, lam_g) to warm-start a nearby solve (``solve(lam=...)``), None if the solver gave none."""
+        return None if self.lam_x is None or self.lam_g is None else (self.lam_x, self.lam_g)
+
 
 class _Monitor(ca.Callback):
     """IPOPT iteration callback: keeps the latest iterate, stops on Ctrl-C or a wall-clock limit."""

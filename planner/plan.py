@@ -261,7 +261,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 stages.append(_stage("coarse", cs.nodes, oc, t_all))
                 _log(f"  coarse stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s (set-up {oc.t_setup:.2f} s)",
                      quiet)
-                if oc.interrupted or oc.status == "Maximum_WallTime_Exceeded":
+                if oc.halted:
                     interrupted = True
                     vals_c = coarse.vars.unpack(oc.x)
                     traj = trajectory_from_values(m, coarse, vals_c, s.task)
@@ -288,8 +288,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         stages.append(_stage("fine", s.nodes, of, t_all))
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
         status, success, x = of.status, of.success, of.x
-        lam = (of.lam_x, of.lam_g) if of.lam_x is not None and of.lam_g is not None else None
-        interrupted = of.interrupted or of.status == "Maximum_WallTime_Exceeded"
+        lam, interrupted = of.lam, of.halted
         if success and not interrupted and _eps(fine, x) > eps_cap:
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
             # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
@@ -303,10 +302,9 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
             _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
                  f"{_eps(fine, ot.x):.2e}", quiet)
-            interrupted = ot.interrupted or ot.status == "Maximum_WallTime_Exceeded"
+            interrupted = ot.halted
             if ot.success or interrupted:
-                x, status = ot.x, ot.status if interrupted else status
-                lam = (ot.lam_x, ot.lam_g)
+                x, status, lam = ot.x, ot.status if interrupted else status, ot.lam
             else:
                 status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
             level = _eps(fine, x)
@@ -325,16 +323,17 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
                 _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
                      f"{_eps(fine, oc.x):.2e}", quiet)
-                interrupted = oc.interrupted or oc.status == "Maximum_WallTime_Exceeded"
+                interrupted = oc.halted
                 if oc.success or interrupted:
-                    x, lam = oc.x, (oc.lam_x, oc.lam_g)
+                    x, lam = oc.x, oc.lam
                     status = oc.status if interrupted else f"{of.status} (after the cap stage at eps {level:.1e})"
                 if not oc.success:
                     break
                 level = min(level, _eps(fine, x))
         if s.energy_stage and success and not interrupted:
             vals1 = fine.vars.unpack(x)
-            stage1_energy = effort_energy(trajectory_from_values(m, fine, vals1, s.task))
+            traj1 = trajectory_from_values(m, fine, vals1, s.task)
+            stage1_energy = effort_energy(traj1)
             lbw, ubw = fine.lbw.copy(), fine.ubw.copy()
             ubw[fine.vars.slice("eps")] = max(vals1["eps"][0], 1e-9)
             lbw[fine.vars.slice("eps")] = 0.0
@@ -348,7 +347,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
                                  stage1_eps=float(vals1["eps"][0])))
             _log(f"  energy stage: {oe.status} after {oe.iterations} iterations, {oe.wall:.1f} s", quiet)
-            if oe.success and _worse_residuals(m, s, fine, dyn, x, oe.x):
+            if oe.success and _breaks_a_residual(_residuals(s, fine, dyn, traj1), _residuals(
+                    s, fine, dyn, trajectory_from_values(m, fine, fine.vars.unpack(oe.x), s.task))):
                 # eps bounds the complementarity rows, not every residual as the check measures it: a
                 # 16-node plan's energy stage took its stick-slip from 2e-5 to 1.7e-4, over tolerance
                 status = f"{status} (energy stage: a residual over tolerance; stage-1 result kept)"
@@ -358,7 +358,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 x = oe.x
             else:
                 status = f"{status} (energy stage: {oe.status}; stage-1 result kept)"
-            interrupted = oe.interrupted or oe.status == "Maximum_WallTime_Exceeded"
+            interrupted = oe.halted
     vals = fine.vars.unpack(x)
     traj = trajectory_from_values(m, fine, vals, s.task)
     return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all)
@@ -373,15 +373,16 @@ def contact_rules_text(s: PlanSettings) -> str:
         f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"])
 
 
-def _worse_residuals(m, s, nlp, dyn, x_before: np.ndarray, x_after: np.ndarray) -> bool:
-    """True when ``x_after`` fails a residual tolerance that ``x_before`` meets."""
-    def within(x):
-        traj = trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task)
-        return compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
-                                 friction_directions=s.friction_directions).within_tolerance()
+def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):
+    """The residual check of ``traj`` as report.json has it (planner.residuals)."""
+    return compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
+                             friction_directions=s.friction_directions)
 
-    before, after = within(x_before), within(x_after)
-    return any(ok and not after[k] for k, ok in before.items())
+
+def _breaks_a_residual(before, after) -> bool:
+    """True when ``after`` fails a residual tolerance that ``before`` meets."""
+    ok_after = after.within_tolerance()
+    return any(ok and not ok_after[k] for k, ok in before.within_tolerance().items())
 
 
 def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
@@ -393,8 +394,7 @@ def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
 
 
 def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all) -> PlanResult:
-    res = compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
-                            friction_directions=s.friction_directions)
+    res = _residuals(s, nlp, dyn, traj)
     within = res.within_tolerance()
     converged = bool(success and not interrupted and all(within.values()))
     report = {

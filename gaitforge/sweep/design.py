@@ -18,7 +18,7 @@ from urdf_io.errors import VariantError
 from urdf_io.morphology import Morphology
 
 # a servo vary plans within 80% of its stall torque and 90% of its no-load speed, as `plan --servos` does
-from gaitforge.cmd_plan import SPEED_DERATE, TORQUE_DERATE  # noqa: E402
+from gaitforge.cmd_plan import SPEED_DERATE, TORQUE_DERATE, loading_rate  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -39,11 +39,11 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     vary (`gaitforge plan --servos` keeps the first round's; give them in [plan] to match it)."""
     d = m.planning
     plan = dict(spec.plan)
-    if plan.get("max_loading_rate") == 0 or (plan.get("solver") == "fatrop" and "max_loading_rate" not in plan):
-        plan["max_loading_rate"] = None
+    plan["max_loading_rate"] = loading_rate(plan.get("max_loading_rate"), d.max_loading_rate,
+                                            plan.get("solver", PlanSettings.solver))
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=d.hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=d.height_band,
-                     max_grf=d.max_grf, max_loading_rate=d.max_loading_rate or None)
+                     max_grf=d.max_grf)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
