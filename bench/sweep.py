@@ -6,7 +6,7 @@ through urdf_io like any user's files, and planned with the default settings exc
 (60) and a distance fitted to the creature's size (a Froude number of 0.5 kept for 80% of the horizon).
 Reports the fraction that converge and verify (MuJoCo replay), and the failures by cause.
 
-    .venv/bin/python -m bench.sweep [--count 30] [--seed 0] [--nodes 60]
+    .venv/bin/python -m bench.sweep [--count 30] [--seed 0] [--nodes 60] [--plane 3d]
 """
 from __future__ import annotations
 
@@ -79,7 +79,8 @@ def random_creature(rng: np.random.Generator, idx: int):
 def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
         land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
-        max_loading_rate: float | None = PlanSettings.max_loading_rate) -> list[dict]:
+        max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
+        standing_start: bool = PlanSettings.standing_start) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     try:
@@ -99,7 +100,8 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
             try:
                 r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator, no_slide=no_slide,
                                          contact_at_start=land_first, energy_stage=energy,
-                                         max_loading_rate=max_loading_rate), folder / "plan",
+                                         max_loading_rate=max_loading_rate, mode=mode,
+                                         standing_start=standing_start), folder / "plan",
                          quiet=True)
                 row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                            solve_s=time.perf_counter() - t0,
@@ -156,11 +158,17 @@ def main(argv=None):
     ap.add_argument("--energy", action="store_true", help="as gaitforge plan --energy")
     ap.add_argument("--max-loading-rate", type=float, default=PlanSettings.max_loading_rate,
                     help="as gaitforge plan --max-loading-rate (body weights per second; 0: no limit)")
+    stand = ap.add_mutually_exclusive_group()
+    stand.add_argument("--standing-start", dest="standing_start", action="store_true", default=PlanSettings.standing_start,
+                       help="as gaitforge plan --standing-start")
+    stand.add_argument("--no-standing-start", dest="standing_start", action="store_false")
+    ap.add_argument("--plane", choices=("sagittal", "3d"), default=PlanSettings.mode, help="as gaitforge plan --plane")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
     rate = a.max_loading_rate or None
     rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=not a.slide,
-               land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate)
+               land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate, mode=a.plane,
+               standing_start=a.standing_start)
     conv = sum(r["converged"] for r in rows)
     ver = [r for r in rows if "verified" in r]
     causes = Counter(r.get("cause", "") for r in rows if not r["converged"])
@@ -173,8 +181,8 @@ def main(argv=None):
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
-    rules = "".join([", --slide" if a.slide else "", ", --no-land-first" if a.no_land_first else "",
-                     ", --energy" if a.energy else "",
+    rules = "".join([f", {a.plane}" if a.plane != "sagittal" else "",", --slide" if a.slide else "", ", --no-land-first" if a.no_land_first else "",
+                     ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",
                 rows, COLUMNS, notes))

@@ -71,7 +71,12 @@ def register(sub) -> None:
     land.add_argument("--no-land-first", dest="contact_at_start", action="store_false",
                       help="a step may carry force while its foot is still falling in (the first round's rule, and "
                            "the default with --servos)")
-    p.set_defaults(slide=None, contact_at_start=None)     # None: the default rules (contact_rules)
+    stand = p.add_mutually_exclusive_group()
+    stand.add_argument("--standing-start", dest="standing_start", action="store_true",
+                       help="reach: the first step's feet carry at least the body weight (the plan starts standing)")
+    stand.add_argument("--no-standing-start", dest="standing_start", action="store_false",
+                       help="reach: the plan may start with its feet unloaded, falling from the pose")
+    p.set_defaults(slide=None, contact_at_start=None, standing_start=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
     p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
@@ -143,6 +148,8 @@ def contact_rules(args, d) -> dict:
     return {"no_slide": (not args.slide) if args.slide is not None else (not servo and PlanSettings.no_slide),
             "contact_at_start": args.contact_at_start if args.contact_at_start is not None
             else (not servo and PlanSettings.contact_at_start),
+            "standing_start": args.standing_start if getattr(args, "standing_start", None) is not None
+            else (PlanSettings.standing_start and args.solver != "fatrop"),
             "max_loading_rate": loading_rate(args.max_loading_rate, None if servo else d.max_loading_rate,
                                              args.solver)}
 

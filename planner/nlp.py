@@ -380,6 +380,8 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed, s.turn_rate) if s.task == "cycle" else []
     if s.max_loading_rate is not None and nc:
         task_rows += loading_rate_rows(mat("fn"), H, s.hm, s.max_loading_rate, cyclic=s.task == "cycle")
+    if s.standing_start and s.task == "reach" and nc:
+        task_rows.append(("standing_start", ca.sum2(mat("fn")[0, :]), 1.0, np.inf))
     if task_rows:
         for name, expr, lo, hi in task_rows:
             expr = ca.vec(expr)

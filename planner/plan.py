@@ -289,7 +289,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
         status, success, x = of.status, of.success, of.x
         lam, interrupted = of.lam, of.halted
-        if success and not interrupted and _eps(fine, x) > eps_cap:
+        if success and not interrupted and _eps(fine, x) > eps_cap and _tighten_needed(s, fine, dyn, m, x, quiet):
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
             # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
             # a tighter tol, to the first iterate within 0.9 of the tolerance
@@ -370,13 +370,30 @@ def contact_rules_text(s: PlanSettings) -> str:
         "loaded feet stick" if s.no_slide else "loaded feet may slide on the cone",
         "feet land before they load" if s.contact_at_start else "force may come while a foot falls in",
         f"force changes at most {s.max_loading_rate:g} bw/s" if s.max_loading_rate else "no loading-rate limit",
-        f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"])
+        f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"]
+        + (["starts standing"] if s.standing_start and s.task == "reach" else []))
 
 
 def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):
     """The residual check of ``traj`` as report.json has it (planner.residuals)."""
     return compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
                              friction_directions=s.friction_directions)
+
+
+def _tighten_needed(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, quiet: bool) -> bool:
+    """Whether a fine stage that met IPOPT's tol with eps above ``TIGHTEN`` of the complementarity
+    tolerance goes on: not when eps is within the tighten stage's own target (``TIGHTEN_LAST``) and every
+    residual is in tolerance (3d sprints spent 150-360 iterations, a quarter of their solve, taking eps
+    from 5e-5 or 7.5e-5 to 1e-5 there; bench/NOTES.md, eighth session)."""
+    eps = _eps(nlp, x)
+    if eps > TIGHTEN_LAST * TOLERANCES["max_complementarity"]:
+        return True
+    res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
+    if not all(res.within_tolerance().values()):
+        return True
+    _log(f"  tighten stage: not needed (eps {eps:.2e} within {TIGHTEN_LAST:g} of the tolerance, every residual "
+         "in tolerance)", quiet)
+    return False
 
 
 def _breaks_a_residual(before, after) -> bool:

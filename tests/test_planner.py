@@ -16,7 +16,7 @@ import pytest
 from gaitforge import exitcodes
 from gaitforge.cli import main
 from planner.dynamics import get_dynamics
-from planner.errors import ImpossibleTaskError
+from planner.errors import ImpossibleTaskError, PlannerInputError
 from planner.plan import plan
 from planner.residuals import compute_residuals
 from planner.settings import PlanSettings
@@ -503,6 +503,19 @@ def test_no_slide_keeps_loaded_feet_still_and_land_first_loads_only_landed_feet(
     assert r.report["residuals"]["sliding_events"] == 0
 
 
+def test_standing_start_loads_the_first_step_with_the_body_weight(runner, tmp_path):
+    """A reach starts at rest in the initial pose; with standing_start its first step's contacts carry at
+    least the body weight (without it this plan starts in a free fall, feet nearly unloaded, which
+    MuJoCo, its feet on the ground, does not reproduce)."""
+    kw = dict(nodes=20, distance=0.4)
+    free = plan(runner, PlanSettings(standing_start=False, **kw), tmp_path / "free", quiet=True)
+    stand = plan(runner, PlanSettings(standing_start=True, **kw), tmp_path / "stand", quiet=True)
+    assert free.converged and stand.converged, (free.report["status"], stand.report["status"])
+    first = [r.trajectory.contact_force[0, :, 2].sum() / (r.trajectory.mass * 9.81) for r in (free, stand)]
+    assert first[1] >= 1.0 - 1e-6 and first[0] < 0.9, first
+    assert stand.trajectory.base_pos[-1, 0] >= 0.4 - 1e-6
+
+
 def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
     """The defaults are the settings' (loaded feet stick, force only on landed feet, loading rate 60 bw/s);
     --slide, --no-land-first and --max-loading-rate 0 give the first round's rules back; a character
@@ -540,6 +553,26 @@ def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
     # FATROP cannot hold the loading-rate rows: without a rate given, none
     fs = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--solver", "fatrop"]))
     assert fs.max_loading_rate is None and (fs.no_slide, fs.contact_at_start) == (True, True)
+
+
+def test_cli_standing_start_switches_and_fatrop_refuses_it():
+    """--standing-start / --no-standing-start set the rule (one answer each), the default is the settings';
+    FATROP's stage-wise form cannot take its row, and says so instead of failing in the solver."""
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from urdf_io import load_character
+
+    m = load_character("finger_runner")
+    ap = build_parser()
+    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner"])).standing_start == PlanSettings.standing_start
+    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--standing-start"])).standing_start
+    assert not settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-standing-start"])).standing_start
+    with pytest.raises(SystemExit):
+        ap.parse_args(["plan", "finger_runner", "--standing-start", "--no-standing-start"])
+    with pytest.raises(PlannerInputError, match="standing start"):
+        PlanSettings(solver="fatrop", max_loading_rate=None, standing_start=True).validate()
+    fs = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--solver", "fatrop"]))
+    assert not fs.standing_start                   # dropped with FATROP unless asked for
 
 
 def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):
