@@ -76,7 +76,13 @@ def register(sub) -> None:
                        help="reach: the first step's feet carry at least the body weight (the plan starts standing)")
     stand.add_argument("--no-standing-start", dest="standing_start", action="store_false",
                        help="reach: the plan may start with its feet unloaded, falling from the pose")
-    p.set_defaults(slide=None, contact_at_start=None, standing_start=None)     # None: the default rules (contact_rules)
+    end = p.add_mutually_exclusive_group()
+    end.add_argument("--landed-end", dest="landed_end", action="store_true",
+                     help="reach: the last step's feet carry at least the body weight and the body is not falling at "
+                          "the end (it ends on its feet, not in a leap to the finish)")
+    end.add_argument("--no-landed-end", dest="landed_end", action="store_false",
+                     help="reach: the plan may end in the air")
+    p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
     p.add_argument("--tol", type=float, default=1e-4, help="IPOPT tol (constraint violation is held to 1e-7)")
@@ -148,6 +154,8 @@ def contact_rules(args, d) -> dict:
     return {"no_slide": (not args.slide) if args.slide is not None else (not servo and PlanSettings.no_slide),
             "contact_at_start": args.contact_at_start if args.contact_at_start is not None
             else (not servo and PlanSettings.contact_at_start),
+            "landed_end": args.landed_end if getattr(args, "landed_end", None) is not None
+            else (PlanSettings.landed_end and args.solver != "fatrop"),
             "standing_start": args.standing_start if getattr(args, "standing_start", None) is not None
             else (PlanSettings.standing_start and args.solver != "fatrop"),
             "max_loading_rate": loading_rate(args.max_loading_rate, None if servo else d.max_loading_rate,

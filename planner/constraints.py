@@ -233,3 +233,28 @@ def loading_rate_rows(FN, H, hm: float, rate: float, cyclic: bool) -> list[Row]:
         d = FN[b, :] - FN[a, :]
         rows += [("loading_rate", (d - allow).T, -np.inf, 0.0), ("loading_rate", (-d - allow).T, -np.inf, 0.0)]
     return rows
+
+
+def standing_start_rows(FN) -> list[Row]:
+    """A reach starts standing: its first step's contacts carry at least the body weight between them
+    (sum fn[0] >= 1), not a free fall from the initial pose, which a body whose feet are on the ground
+    (MuJoCo's, a robot's) does not make."""
+    return [("standing_start", ca.sum2(FN[0, :]), 1.0, np.inf)]
+
+
+def landed_end_rows(Q, QD, FN, q_names, terrain) -> list[Row]:
+    """A reach ends on its feet: the last step's contacts carry at least the body weight and the base's
+    height above the ground is not falling at the last node. Without it every 8 m sprint ended with a
+    leap of 0.16-0.56 s to the finish, the base at the bottom of its height band falling at 2.5-3.4 m/s
+    (bench/NOTES.md, eighth session)."""
+    N = Q.shape[0] - 1
+    names = list(q_names)
+    ix, iz = names.index("base_x"), names.index("base_z")
+    iy = names.index("base_y") if "base_y" in names else None
+    zero = ca.SX(0)
+    p = ca.vertcat(Q[N, ix], Q[N, iy] if iy is not None else zero, Q[N, iz])
+    v = ca.vertcat(QD[N, ix], QD[N, iy] if iy is not None else zero, QD[N, iz])
+    ps = ca.SX.sym("p", 3)
+    grad = ca.Function("grad", [ps], [ca.jacobian(terrain.gap(ps), ps)])
+    rate = ca.mtimes(grad(p), v)
+    return [("landed_end", ca.sum2(FN[N - 1, :]), 1.0, np.inf), ("landed_end", rate, 0.0, np.inf)]

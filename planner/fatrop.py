@@ -51,10 +51,10 @@ def stage_layout(nlp: NLP) -> StageLayout:
         raise PlannerInputError("--solver fatrop: the loading-rate limit ties each step's forces to the next "
                                 "step's, which FATROP's stage-wise form cannot hold; add --max-loading-rate 0 or "
                                 "use --solver ipopt")
-    if nlp.settings.standing_start and nlp.settings.task == "reach":
-        raise PlannerInputError("--solver fatrop: the standing start sums the first step's forces in a row of its "
-                                "own, which FATROP's stage-wise form does not take; add --no-standing-start or use "
-                                "--solver ipopt")
+    if (nlp.settings.standing_start or nlp.settings.landed_end) and nlp.settings.task == "reach":
+        raise PlannerInputError("--solver fatrop: the standing start and the landed end sum the first or last step's "
+                                "forces in rows of their own, which FATROP's stage-wise form does not take; add "
+                                "--no-standing-start --no-landed-end or use --solver ipopt")
     if int(nlp.g_task.shape[0]):
         raise PlannerInputError("--solver fatrop: a cycle's periodicity couples the first and last stages, which "
                                 "FATROP's stage-wise form cannot hold; use --solver ipopt (or auto)")

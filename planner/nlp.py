@@ -25,7 +25,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from planner.constraints import INTERVAL_FAMILIES, IntervalSymbols, loading_rate_rows, periodic_rows
+from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, loading_rate_rows, periodic_rows,
+                                 standing_start_rows)
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
 from planner.terrain import FLAT, Terrain
@@ -381,7 +382,9 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     if s.max_loading_rate is not None and nc:
         task_rows += loading_rate_rows(mat("fn"), H, s.hm, s.max_loading_rate, cyclic=s.task == "cycle")
     if s.standing_start and s.task == "reach" and nc:
-        task_rows.append(("standing_start", ca.sum2(mat("fn")[0, :]), 1.0, np.inf))
+        task_rows += standing_start_rows(mat("fn"))
+    if s.landed_end and s.task == "reach" and nc:
+        task_rows += landed_end_rows(Q, QD, mat("fn"), lay.q_names, s.terrain)
     if task_rows:
         for name, expr, lo, hi in task_rows:
             expr = ca.vec(expr)

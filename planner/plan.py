@@ -371,7 +371,8 @@ def contact_rules_text(s: PlanSettings) -> str:
         "feet land before they load" if s.contact_at_start else "force may come while a foot falls in",
         f"force changes at most {s.max_loading_rate:g} bw/s" if s.max_loading_rate else "no loading-rate limit",
         f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"]
-        + (["starts standing"] if s.standing_start and s.task == "reach" else []))
+        + (["starts standing"] if s.standing_start and s.task == "reach" else [])
+        + (["ends on its feet"] if s.landed_end and s.task == "reach" else []))
 
 
 def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):

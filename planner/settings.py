@@ -50,6 +50,7 @@ class PlanSettings:
                                            # nodes: a foot lands, then loads (no force while it falls in)
     standing_start: bool = False           # reach: the first step's contacts carry at least the body weight
                                            # (the plan starts standing, not in a free fall from the pose)
+    landed_end: bool = False               # reach: the last step's too (it ends on its feet, not mid-leap)
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom
@@ -141,9 +142,9 @@ class PlanSettings:
         if self.solver == "fatrop" and self.max_loading_rate is not None:
             bad("solver", "fatrop cannot hold the loading-rate limit (its rows tie neighbouring steps' forces): add "
                 "--max-loading-rate 0 or use ipopt")
-        if self.solver == "fatrop" and self.standing_start and self.task == "reach":
-            bad("solver", "fatrop cannot hold the standing start (a row of the first step's forces outside its "
-                "stage-wise form): add --no-standing-start or use ipopt")
+        if self.solver == "fatrop" and (self.standing_start or self.landed_end) and self.task == "reach":
+            bad("solver", "fatrop cannot hold the standing start or the landed end (rows of the first or last "
+                "step's forces outside its stage-wise form): add --no-standing-start --no-landed-end or use ipopt")
         if self.solver == "fatrop" and self.task == "cycle":
             bad("solver", "fatrop cannot hold a cycle's periodicity (it couples the first and last stages): use ipopt")
         if self.guess not in ("still", "gait"):

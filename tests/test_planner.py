@@ -503,17 +503,21 @@ def test_no_slide_keeps_loaded_feet_still_and_land_first_loads_only_landed_feet(
     assert r.report["residuals"]["sliding_events"] == 0
 
 
-def test_standing_start_loads_the_first_step_with_the_body_weight(runner, tmp_path):
+def test_standing_start_and_landed_end_load_the_first_and_last_steps(runner, tmp_path):
     """A reach starts at rest in the initial pose; with standing_start its first step's contacts carry at
-    least the body weight (without it this plan starts in a free fall, feet nearly unloaded, which
-    MuJoCo, its feet on the ground, does not reproduce)."""
+    least the body weight (without, this plan starts in a free fall, feet nearly unloaded, which MuJoCo,
+    its feet on the ground, does not reproduce); with landed_end the last step's do too and the base is
+    not falling at the last node."""
     kw = dict(nodes=20, distance=0.4)
-    free = plan(runner, PlanSettings(standing_start=False, **kw), tmp_path / "free", quiet=True)
-    stand = plan(runner, PlanSettings(standing_start=True, **kw), tmp_path / "stand", quiet=True)
-    assert free.converged and stand.converged, (free.report["status"], stand.report["status"])
-    first = [r.trajectory.contact_force[0, :, 2].sum() / (r.trajectory.mass * 9.81) for r in (free, stand)]
-    assert first[1] >= 1.0 - 1e-6 and first[0] < 0.9, first
-    assert stand.trajectory.base_pos[-1, 0] >= 0.4 - 1e-6
+    free = plan(runner, PlanSettings(standing_start=False, landed_end=False, **kw), tmp_path / "free", quiet=True)
+    both = plan(runner, PlanSettings(standing_start=True, landed_end=True, **kw), tmp_path / "both", quiet=True)
+    assert free.converged and both.converged, (free.report["status"], both.report["status"])
+    fz = [r.trajectory.contact_force[:, :, 2].sum(axis=1) / (r.trajectory.mass * 9.81) for r in (free, both)]
+    assert fz[1][0] >= 1.0 - 1e-6 and fz[0][0] < 0.9, (fz[0][0], fz[1][0])
+    assert fz[1][-1] >= 1.0 - 1e-6, fz[1][-1]
+    t = both.trajectory
+    assert t.qd[-1, list(t.q_names).index("base_z")] >= -1e-6
+    assert t.base_pos[-1, 0] >= 0.4 - 1e-6
 
 
 def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
@@ -555,8 +559,9 @@ def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
     assert fs.max_loading_rate is None and (fs.no_slide, fs.contact_at_start) == (True, True)
 
 
-def test_cli_standing_start_switches_and_fatrop_refuses_it():
-    """--standing-start / --no-standing-start set the rule (one answer each), the default is the settings';
+def test_cli_standing_start_and_landed_end_switches_and_fatrop_refuses_them():
+    """--standing-start / --no-standing-start and --landed-end / --no-landed-end set the rules (one answer
+    each), the defaults are the settings';
     FATROP's stage-wise form cannot take its row, and says so instead of failing in the solver."""
     from gaitforge.cli import build_parser
     from gaitforge.cmd_plan import settings_from_args
@@ -569,10 +574,14 @@ def test_cli_standing_start_switches_and_fatrop_refuses_it():
     assert not settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-standing-start"])).standing_start
     with pytest.raises(SystemExit):
         ap.parse_args(["plan", "finger_runner", "--standing-start", "--no-standing-start"])
-    with pytest.raises(PlannerInputError, match="standing start"):
-        PlanSettings(solver="fatrop", max_loading_rate=None, standing_start=True).validate()
+    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner"])).landed_end == PlanSettings.landed_end
+    assert settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--landed-end"])).landed_end
+    assert not settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--no-landed-end"])).landed_end
+    for kw in (dict(standing_start=True), dict(landed_end=True)):
+        with pytest.raises(PlannerInputError, match="standing start or the landed end"):
+            PlanSettings(solver="fatrop", max_loading_rate=None, **kw).validate()
     fs = settings_from_args(m, ap.parse_args(["plan", "finger_runner", "--solver", "fatrop"]))
-    assert not fs.standing_start                   # dropped with FATROP unless asked for
+    assert not (fs.standing_start or fs.landed_end)      # dropped with FATROP unless asked for
 
 
 def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):
