@@ -589,6 +589,31 @@ def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):
     assert "--max-loading-rate" in line and "body weights per second" in line, err
 
 
+def test_tighten_stage_is_skipped_only_when_eps_and_every_residual_are_in_tolerance(runner, tmp_path):
+    """A fine stage that met IPOPT's tol with eps above half the tolerance skips the tighten stage when
+    eps is within 0.9 of it and every residual of the result holds; not when eps is above 0.9, nor when
+    a residual fails (here one node's knee moved 0.01 rad: the integration defect)."""
+    from planner.nlp import build_nlp
+    from planner.plan import _tighten_needed, values_from_trajectory
+
+    s = PlanSettings(nodes=20, distance=0.4)
+    r = plan(runner, s, tmp_path, quiet=True)
+    assert r.converged
+    dyn = get_dynamics(runner, s.mode)
+    nlp = build_nlp(runner, dyn, s)
+    vals = values_from_trajectory(r.trajectory, nlp)
+
+    def needed(eps, bump=0.0):
+        v = {k: np.array(a, dtype=float, copy=True) for k, a in vals.items()}
+        v["eps"][:] = eps
+        v["q"][10, 3] += bump
+        return _tighten_needed(s, nlp, dyn, runner, nlp.vars.pack(v), quiet=True)
+
+    assert not needed(0.7e-4)
+    assert needed(0.95e-4)
+    assert needed(0.7e-4, bump=0.01)
+
+
 def test_tighten_stage_brings_eps_within_tolerance(runner, tmp_path):
     """A fine stage that meets IPOPT's tol with eps above half the complementarity tolerance goes on
     (here provoked by a weak eps weight) until eps is within it, and says so in the report."""
