@@ -181,7 +181,8 @@ def main(argv=None):
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
-    rules = "".join([f", {a.plane}" if a.plane != "sagittal" else "",", --slide" if a.slide else "", ", --no-land-first" if a.no_land_first else "",
+    rules = "".join([f", {a.plane}" if a.plane != "sagittal" else "", ", --slide" if a.slide else "",
+                     ", --no-land-first" if a.no_land_first else "",
                      ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",

@@ -154,12 +154,16 @@ def contact_rules(args, d) -> dict:
     return {"no_slide": (not args.slide) if args.slide is not None else (not servo and PlanSettings.no_slide),
             "contact_at_start": args.contact_at_start if args.contact_at_start is not None
             else (not servo and PlanSettings.contact_at_start),
-            "landed_end": args.landed_end if getattr(args, "landed_end", None) is not None
-            else (PlanSettings.landed_end and args.solver != "fatrop"),
-            "standing_start": args.standing_start if getattr(args, "standing_start", None) is not None
-            else (PlanSettings.standing_start and args.solver != "fatrop"),
+            # FATROP cannot hold the reach's end rows: off with it unless asked for
+            "standing_start": _given_or(args.standing_start, PlanSettings.standing_start and args.solver != "fatrop"),
+            "landed_end": _given_or(args.landed_end, PlanSettings.landed_end and args.solver != "fatrop"),
             "max_loading_rate": loading_rate(args.max_loading_rate, None if servo else d.max_loading_rate,
                                              args.solver)}
+
+
+def _given_or(given, default):
+    """The command line's value of a rule, or ``default`` where it was not given (None)."""
+    return default if given is None else given
 
 
 def loading_rate(given: float | None, default: float | None, solver: str) -> float | None:

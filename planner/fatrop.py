@@ -45,19 +45,23 @@ class StageLayout:
     w_to_z: np.ndarray
 
 
+# the NLP's rows outside the intervals (planner.nlp task rows): why FATROP cannot take each, what drops it
+_TASK_ROWS = {
+    "periodic": ("a cycle's periodicity couples the first and last stages", ""),
+    "loading_rate": ("the loading-rate limit ties each step's forces to the next step's", "--max-loading-rate 0"),
+    "standing_start": ("the standing start sums the first step's forces in a row of its own", "--no-standing-start"),
+    "landed_end": ("the landed end sums the last step's forces in a row of its own", "--no-landed-end"),
+}
+
+
 def stage_layout(nlp: NLP) -> StageLayout:
     """The stage-wise ordering of ``nlp``'s variables."""
-    if nlp.settings.max_loading_rate is not None:
-        raise PlannerInputError("--solver fatrop: the loading-rate limit ties each step's forces to the next "
-                                "step's, which FATROP's stage-wise form cannot hold; add --max-loading-rate 0 or "
-                                "use --solver ipopt")
-    if (nlp.settings.standing_start or nlp.settings.landed_end) and nlp.settings.task == "reach":
-        raise PlannerInputError("--solver fatrop: the standing start and the landed end sum the first or last step's "
-                                "forces in rows of their own, which FATROP's stage-wise form does not take; add "
-                                "--no-standing-start --no-landed-end or use --solver ipopt")
-    if int(nlp.g_task.shape[0]):
-        raise PlannerInputError("--solver fatrop: a cycle's periodicity couples the first and last stages, which "
-                                "FATROP's stage-wise form cannot hold; use --solver ipopt (or auto)")
+    rows = [g for g in _TASK_ROWS if nlp.groups.get(g)]
+    if rows or int(nlp.g_task.shape[0]):
+        why = "; ".join(_TASK_ROWS[g][0] for g in rows) or "the task's rows couple stages"
+        fix = " ".join(_TASK_ROWS[g][1] for g in rows if _TASK_ROWS[g][1])
+        raise PlannerInputError(f"--solver fatrop: {why}, which FATROP's stage-wise form cannot hold; "
+                                + (f"add {fix} or " if fix else "") + "use --solver ipopt")
     nq = nlp.dyn.layout.nq
     it, N = nlp.interval, nlp.N
     n_local = it.index.shape[1]
