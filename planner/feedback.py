@@ -24,6 +24,7 @@ import numpy as np
 
 from planner.dynamics import GRAVITY, Dynamics
 from planner.gains import Gains
+from planner.loads import normal_forces
 from planner.residuals import layout_columns
 from planner.trajectory import Trajectory
 from planner.transcription import Transcription, get_transcription
@@ -100,7 +101,7 @@ def _symbolic_step(dyn: Dynamics, trans: Transcription, nc: int, mode: str, mg: 
 
 def pinned_contacts(traj: Trajectory) -> np.ndarray:
     """(N, nc) bool: the contacts the linearisation of each step pins (see the module docstring)."""
-    loaded = traj.contact_force[:, :, 2] / (traj.mass * GRAVITY) > LOADED
+    loaded = normal_forces(traj) / (traj.mass * GRAVITY) > LOADED
     pins = loaded.copy()
     if SETTLED:
         pins[1:] &= loaded[:-1]

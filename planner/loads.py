@@ -1,14 +1,16 @@
 """Ground loads of a plan per contact: peak normal force, loading rate, duty factor; time airborne.
 
 Forces are the plan's world contact forces, constant over each step (``traj.contact_force[k]`` over
-t[k]..t[k+1]); the normal is world z. Forces are in body weights (m g, m the character's mass).
+t[k]..t[k+1]); the normal force F_n is their component along the terrain's normal under the contact
+at the step's end, as the planner's rows take it (flat ground: F_z exactly). Forces are in body
+weights (m g, m the character's mass).
 
-- peak normal force: max F_z over the steps, body weights;
-- loading rate between steps k and k+1: (F_z[k+1] - F_z[k]) / ((h_k + h_k+1) / 2), body weights per
+- peak normal force: max F_n over the steps, body weights;
+- loading rate between steps k and k+1: (F_n[k+1] - F_n[k]) / ((h_k + h_k+1) / 2), body weights per
   second (the change over the mean of the two steps); the peak rise is the loading rate, the peak
   fall the unloading rate (a positive number). A cycle (``task == 'cycle'``) also counts the change
   from its last step back to its first;
-- duty factor: the share of the plan's time with F_z > ``threshold`` body weights (default 5%);
+- duty factor: the share of the plan's time with F_n > ``threshold`` body weights (default 5%);
 - airborne fraction: the share of the time with every contact at or below that.
 """
 from __future__ import annotations
@@ -18,7 +20,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from planner.dynamics import GRAVITY
-from planner.trajectory import Trajectory
+from planner.terrain import split_forces
+from planner.trajectory import FLAT_JSON, Trajectory
 
 LOADED_BW = 0.05      # a contact is loaded above this normal force, in body weights
 
@@ -63,6 +66,13 @@ class Loads:
                              for c in self.contacts}}
 
 
+def normal_forces(traj: Trajectory) -> np.ndarray:
+    """(N, nc) N: each contact's force along the terrain's normal under it at the step's end (flat: F_z)."""
+    if traj.terrain == FLAT_JSON or len(traj.contact_names) == 0:
+        return traj.contact_force[:, :, 2].copy()
+    return split_forces(traj.terrain_model(), traj.mode, traj.contact_force, traj.contact_pos[1:])[0]
+
+
 def contact_loads(traj: Trajectory, threshold_bw: float = LOADED_BW) -> Loads:
     """Loads of ``traj``'s contacts (see the module docstring); ``threshold_bw`` in body weights."""
     mg = traj.mass * GRAVITY
@@ -70,7 +80,7 @@ def contact_loads(traj: Trajectory, threshold_bw: float = LOADED_BW) -> Loads:
         raise ValueError(f"the plan's mass must be > 0 kg, not {traj.mass}")
     h = np.diff(traj.t)
     T = float(h.sum())
-    fz = traj.contact_force[:, :, 2] / mg                   # N x nc, body weights
+    fz = normal_forces(traj) / mg                           # N x nc, body weights
     loaded = fz > threshold_bw
     cyc = traj.task == "cycle" and len(h) > 1
     nxt = np.roll(fz, -1, axis=0) if cyc else fz[1:]

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.dynamics import GRAVITY
-from planner.terrain import split_forces
+from planner.loads import normal_forces
 from planner.trajectory import FLAT_JSON, Trajectory
 from sim_playback.errors import OutputFormatError
 
@@ -18,13 +18,6 @@ CONTACT_ON = 0.01   # a contact is "on" in a step when its normal force exceeds 
 def gait_diagram(traj: Trajectory, threshold: float = CONTACT_ON) -> np.ndarray:
     """(N, nc) bool: contact c carries more than ``threshold`` body weights of normal force in step k."""
     return normal_forces(traj) > threshold * traj.mass * GRAVITY
-
-
-def normal_forces(traj: Trajectory) -> np.ndarray:
-    """(N, nc) N: each contact's force along the terrain's normal under it at the step's end (flat: F_z)."""
-    if traj.terrain == FLAT_JSON:
-        return traj.contact_force[:, :, 2]
-    return split_forces(traj.terrain_model(), traj.mode, traj.contact_force, traj.contact_pos[1:])[0]
 
 
 def _intervals(on: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.dynamics import Dynamics
+from planner.dynamics import GRAVITY, Dynamics
+from planner.loads import normal_forces
 from planner.trajectory import Trajectory
 from sim_playback.animate import frame_times, infer_contact_body
 from sim_playback.errors import ExportError, OutputFormatError
@@ -127,8 +128,8 @@ def _fk(dyn: Dynamics, traj: Trajectory, q: np.ndarray) -> tuple[np.ndarray, np.
 def _contact_events(traj: Trajectory, times: np.ndarray, loops: int) -> tuple[tuple, tuple]:
     """Touch-downs and lift-offs from the normal forces (held over each step), at node times, over the
     loops; a cycle's stance that spans the period's end carries on into the next loop without events."""
-    weight = traj.mass * 9.81
-    loaded = traj.contact_force[:, :, 2] > LOADED_SHARE * weight          # (N, nc)
+    weight = traj.mass * GRAVITY
+    loaded = normal_forces(traj) > LOADED_SHARE * weight                  # (N, nc), along the terrain's normal
     T = float(traj.t[-1])
     events = []
     for c, name in enumerate(traj.contact_names):

@@ -88,3 +88,31 @@ def test_to_dict_is_strict_json():
     assert set(back["contacts"]) == {"lf_foot", "rf_foot", "lh_foot", "rh_foot"}
     assert back["contacts"]["lh_foot"]["peak_normal_bw"] == pytest.approx(1.0)
     assert back["airborne_fraction"] == pytest.approx(2 / 3)
+
+
+def test_on_a_slope_the_load_is_the_force_along_the_surface_normal():
+    """A 20 degree slope: a foot pushed 1 body weight along the normal (F_z = cos 20 bw) and one pushed
+    straight up with 1 bw (normal part cos 20 bw): loads, duty and the gait diagram use the normal."""
+    from planner.terrain import Terrain
+    from sim_playback.plots import gait_diagram
+
+    a = np.radians(20.0)
+    traj = _synthetic(np.zeros((4, 4)), np.full(4, 0.02))
+    slope = Terrain(kind="slope", angle_deg=20.0, x0=-10.0)
+    n = np.array([-np.sin(a), 0.0, np.cos(a)])            # rises with x: the normal leans back
+    mg = traj.mass * GRAVITY
+    F = np.zeros_like(traj.contact_force)
+    F[:, 0] = n * mg
+    F[:, 1, 2] = mg
+    F[0, 2] = n * 0.048 * mg / np.cos(a)                  # F_z 0.048 bw: under the 0.05 threshold; F_n 0.051
+    traj = replace(traj, terrain=slope.to_json(), contact_force=F)
+    loads = contact_loads(traj)
+    assert loads.contact("lf_foot").peak_normal_bw == pytest.approx(1.0, abs=1e-6)
+    assert loads.contact("rf_foot").peak_normal_bw == pytest.approx(np.cos(a), abs=1e-6)
+    assert loads.contact(traj.contact_names[2]).peak_normal_bw == pytest.approx(0.048 / np.cos(a), abs=1e-6)
+    assert loads.contact(traj.contact_names[2]).duty_factor == pytest.approx(0.25)
+    assert gait_diagram(traj)[:, :2].all() and not gait_diagram(traj)[:, 3].any()
+    # flat ground: F_z exactly, as before
+    flat = contact_loads(replace(traj, terrain=Terrain().to_json()))
+    assert flat.contact("lf_foot").peak_normal_bw == pytest.approx(np.cos(a))
+    assert flat.contact(traj.contact_names[2]).duty_factor == 0.0
