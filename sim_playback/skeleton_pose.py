@@ -9,11 +9,12 @@ exactly a body frame origin of a pose the plan passes through.
 Frame times:
 
 - a reach: frame f at f / fps, up to the plan's duration (as :func:`sim_playback.animate.frame_times`);
-- a cycle (``task == "cycle"``; the planner makes the last node equal the first except ``base_x``):
+- a cycle (``task == "cycle"``; the planner makes the last node equal the first moved forward, or
+  turned and moved along an arc for a turning cycle):
   ``n = round(T fps)`` frames per period T, so the frame time is T / n (within half a frame per
   period of 1 / fps) and the period closes on a whole frame: frame n of loop k is frame 0 of loop
   k + 1, the loop is seamless and ``loops`` periods are ``loops n + 1`` frames with the base's
-  advance per period accumulated.
+  move per period (its advance, and a turning cycle's turn) accumulated.
 
 File axes: glTF and BVH are Y-up. :data:`Y_UP` takes the plan's world (x forward, y left, z up) to
 file axes (x, z, -y): Blender's default importers of both formats (glTF: +Y up, +Z toward -Y; BVH:
@@ -45,7 +46,7 @@ class SkeletonPose:
 
     ``world_rot`` (F, nb, 3, 3) and ``world_pos`` (F, nb, 3): each body frame; ``local_rot`` and
     ``local_pos``: each body frame in its parent's (the base's: in the world). ``q`` (F, nq) the
-    coordinates of each frame in ``q_names`` order (a cycle's ``base_x`` accumulated over loops).
+    coordinates of each frame in ``q_names`` order (a cycle's base x, y and yaw carried over the loops).
     ``contact_body`` (nc,) the body each contact point sits on, ``contact_local`` (nc, 3) the point in
     that body's frame. ``height`` m: the vertical extent of bodies and contacts at frame 0.
     ``events``: contact touch-downs and lift-offs over the frames, each ``(time s, contact, kind)``.
@@ -71,7 +72,8 @@ class SkeletonPose:
     height: float
     events: tuple[tuple[float, str, str], ...]
     loaded_at_start: tuple[str, ...]
-    loop_gap: float = 0.0          # a cycle: largest |q(T) - q(0)| over the coordinates but base_x (rad or m)
+    loop_gap: float = 0.0          # a cycle: largest |q(T) - q(0)| over the coordinates the loop does not
+                                   # carry (all but base x, y and yaw), rad or m
 
     @property
     def n_frames(self) -> int:
@@ -105,6 +107,42 @@ def frame_grid(traj: Trajectory, fps: float, loops: int = 1) -> tuple[np.ndarray
     k = np.arange(loops * n + 1)
     loop = np.minimum(k // n, loops - 1)
     return k * dt, (k - loop * n) * dt, dt
+
+
+def _tile_loops(traj: Trajectory, q: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, float]:
+    """A cycle's frames ``q`` (F, nq; coordinates within the period) carried into loop ``loop`` (F,) by
+    the planar move from its first node to its last: base x and y (3d) advance, base_yaw (3d) turns,
+    every other coordinate repeats. The move is the rigid motion G(p) = Rz(a) (p - p0) + pN about the
+    vertical (a = yaw_N - yaw_0; a straight cycle: a = 0, x advances), so loop l is G applied l times:
+    a turning cycle (``--turn-rate``) walks its circle. Returns (q, gap), ``gap`` the largest
+    |q(T) - G(q(0))| over the coordinates G does not carry (z, roll, pitch, joints), rad or m."""
+    names = list(traj.q_names)
+    ix = names.index("base_x")
+    iy = names.index("base_y") if "base_y" in names else None
+    iw = names.index("base_yaw") if "base_yaw" in names else None
+    carried = [i for i in (ix, iy, iw) if i is not None]
+    gap = float(np.delete(np.abs(traj.q[-1] - traj.q[0]), carried).max(initial=0.0))
+    q = q.copy()
+    p0 = np.array([traj.q[0, ix], traj.q[0, iy] if iy is not None else 0.0])
+    pN = np.array([traj.q[-1, ix], traj.q[-1, iy] if iy is not None else 0.0])
+    a = float(traj.q[-1, iw] - traj.q[0, iw]) if iw is not None else 0.0
+    c, s_ = math.cos(a), math.sin(a)
+    Ra = np.array([[c, -s_], [s_, c]])
+    # G^l(p) = Rz(l a) p + t_l, t_0 = 0, t_{l+1} = Ra t_l + (pN - Ra p0)
+    L = int(loop.max(initial=0)) + 1
+    t = np.zeros((L, 2))
+    for l in range(1, L):
+        t[l] = Ra @ t[l - 1] + (pN - Ra @ p0)
+    ang = loop * a
+    xy = np.column_stack([q[:, ix], q[:, iy] if iy is not None else np.zeros(len(q))])
+    ca_, sa = np.cos(ang), np.sin(ang)
+    moved = np.column_stack([ca_ * xy[:, 0] - sa * xy[:, 1], sa * xy[:, 0] + ca_ * xy[:, 1]]) + t[loop]
+    q[:, ix] = moved[:, 0]
+    if iy is not None:
+        q[:, iy] = moved[:, 1]
+    if iw is not None:
+        q[:, iw] += ang
+    return q, gap
 
 
 def _interp_q(traj: Trajectory, plan_t: np.ndarray) -> np.ndarray:
@@ -166,11 +204,8 @@ def skeleton_pose(traj: Trajectory, dyn: Dynamics, fps: float = 30.0, loops: int
     q = _interp_q(traj, plan_t)
     gap = 0.0
     if traj.task == "cycle":
-        ix = list(traj.q_names).index("base_x")
-        gap = float(np.delete(np.abs(traj.q[-1] - traj.q[0]), ix).max(initial=0.0))
         n = int(round((len(times) - 1) / loops))
-        loop = np.minimum(np.arange(len(times)) // n, loops - 1)
-        q[:, ix] += loop * (traj.q[-1, ix] - traj.q[0, ix])
+        q, gap = _tile_loops(traj, q, np.minimum(np.arange(len(times)) // n, loops - 1))
     R, P = _fk(dyn, traj, q)
     parent = np.asarray(traj.body_parent, dtype=int)
     Rl, Pl = R.copy(), P.copy()

@@ -525,3 +525,43 @@ def test_read_back_at_the_nodes_when_frames_fall_on_them(tmp_path):
         assert np.allclose(bv, traj.q[:, col], atol=1e-5), j.name
     base = ch[("torso", "translation")][1] @ C
     assert np.allclose(base, traj.base_pos, atol=1e-6)
+
+
+def test_a_turning_cycle_loops_along_its_circle():
+    """A 3d cycle that turns 90 degrees per period along an arc (as --turn-rate plans one): four loops
+    walk the whole circle, every frame on it, with no jump where one loop meets the next, and end
+    where they began, turned a full turn. A straight cycle still just advances."""
+    m = quad()
+    dyn = get_dynamics(m, "3d")
+    lay = dyn.layout
+    T, r, fps = 0.8, 0.6, 50.0
+    w = (math.pi / 2) / T
+    t = np.linspace(0.0, T, 41)
+    q = np.zeros((len(t), lay.nq))
+    q0 = dict(zip(m.joint_names, m.q0_joints()))
+    for i, n in enumerate(lay.q_names[lay.n_base:], start=lay.n_base):
+        q[:, i] = q0.get(n, 0.0) + 0.2 * np.sin(2 * np.pi * t / T + i)       # joints repeat each period
+    q[:, 0], q[:, 1] = r * np.sin(w * t), r * (1 - np.cos(w * t))            # an arc about (0, r)
+    q[:, 2] = 0.4
+    q[:, 5] = w * t                                                          # yaw along the arc
+    traj = replace(make_traj(m, "3d", t, q, np.zeros_like(q), np.zeros((len(t) - 1, lay.nj)),
+                             np.zeros((len(t) - 1, len(m.contacts), 3))), task="cycle")
+    pose = skeleton_pose(traj, dyn, fps=fps, loops=4)
+    assert pose.loop_gap < 1e-9
+    names = list(traj.q_names)
+    x, y, yaw = (pose.q[:, names.index(n)] for n in ("base_x", "base_y", "base_yaw"))
+    assert np.allclose(np.hypot(x, y - r), r, atol=2e-3)          # every frame on the circle (chords: < 2 mm)
+    step = np.hypot(np.diff(x), np.diff(y))
+    assert step.max() < 1.05 * step.min()                         # no jump at the loops' seams
+    assert abs(x[-1]) < 1e-9 and abs(y[-1]) < 1e-9 and yaw[-1] == pytest.approx(2 * math.pi)
+    assert np.allclose(np.diff(yaw), np.diff(yaw)[0])
+    base = pose.world_pos[:, 0]
+    assert np.allclose(base[-1], base[0], atol=1e-9)              # the base body ends where it began
+    # straight: the same cycle without the turn advances x by its own advance each loop
+    qs = q.copy()
+    qs[:, 0], qs[:, 1], qs[:, 5] = 0.5 * t, 0.0, 0.0
+    straight = replace(make_traj(m, "3d", t, qs, np.zeros_like(qs), np.zeros((len(t) - 1, lay.nj)),
+                                 np.zeros((len(t) - 1, len(m.contacts), 3))), task="cycle")
+    ps = skeleton_pose(straight, dyn, fps=fps, loops=3)
+    xs = ps.q[:, names.index("base_x")]
+    assert xs[-1] == pytest.approx(3 * 0.5 * T) and np.allclose(ps.q[:, names.index("base_yaw")], 0.0)
