@@ -80,7 +80,7 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
         land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
-        standing_start: bool = PlanSettings.standing_start) -> list[dict]:
+        standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     try:
@@ -101,7 +101,7 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
                 r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator, no_slide=no_slide,
                                          contact_at_start=land_first, energy_stage=energy,
                                          max_loading_rate=max_loading_rate, mode=mode,
-                                         standing_start=standing_start), folder / "plan",
+                                         standing_start=standing_start, landed_end=landed_end), folder / "plan",
                          quiet=True)
                 row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                            solve_s=time.perf_counter() - t0,
@@ -162,13 +162,17 @@ def main(argv=None):
     stand.add_argument("--standing-start", dest="standing_start", action="store_true", default=PlanSettings.standing_start,
                        help="as gaitforge plan --standing-start")
     stand.add_argument("--no-standing-start", dest="standing_start", action="store_false")
+    land = ap.add_mutually_exclusive_group()
+    land.add_argument("--landed-end", dest="landed_end", action="store_true", default=PlanSettings.landed_end,
+                      help="as gaitforge plan --landed-end")
+    land.add_argument("--no-landed-end", dest="landed_end", action="store_false")
     ap.add_argument("--plane", choices=("sagittal", "3d"), default=PlanSettings.mode, help="as gaitforge plan --plane")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
     a = ap.parse_args(argv)
     rate = a.max_loading_rate or None
     rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=not a.slide,
                land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate, mode=a.plane,
-               standing_start=a.standing_start)
+               standing_start=a.standing_start, landed_end=a.landed_end)
     conv = sum(r["converged"] for r in rows)
     ver = [r for r in rows if "verified" in r]
     causes = Counter(r.get("cause", "") for r in rows if not r["converged"])
@@ -184,6 +188,7 @@ def main(argv=None):
     rules = "".join([f", {a.plane}" if a.plane != "sagittal" else "", ", --slide" if a.slide else "",
                      ", --no-land-first" if a.no_land_first else "",
                      ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
+                     ", landed end" if a.landed_end else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
     print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",
                 rows, COLUMNS, notes))
