@@ -186,8 +186,9 @@ def actuator_rows(x: IntervalSymbols) -> list[Row]:
 INTERVAL_FAMILIES = (integration_rows, dynamics_rows, clearance_rows, contact_rows, friction_rows, actuator_rows)
 
 
-def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0) -> list[Row]:
-    """A loopable cycle: the last node equals the first, except base x, which advances by speed x T.
+def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0, grade: float = 0.0) -> list[Row]:
+    """A loopable cycle: the last node equals the first, except base x, which advances by speed x T
+    (and on a slope of ``grade`` dz/dx, base z, which climbs grade x speed x T with it).
 
     With ``turn_rate`` w (rad/s, 3d): the last node is the first rotated about z by w T and moved along
     the arc of radius speed / w that the start heading begins: x and y advance by (speed / w) (sin(w T),
@@ -196,8 +197,9 @@ def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0) -> li
     N = Q.shape[0] - 1
     rows: list[Row] = []
     if turn_rate == 0.0:
+        shift = {"base_x": speed * T, "base_z": grade * speed * T}
         for i, n in enumerate(q_names):
-            rows.append(("periodic", Q[N, i] - Q[0, i] - (speed * T if n == "base_x" else 0), 0.0, 0.0))
+            rows.append(("periodic", Q[N, i] - Q[0, i] - shift.get(n, 0), 0.0, 0.0))
         rows.append(("periodic", (QD[N, :] - QD[0, :]).T, 0.0, 0.0))
         return rows
     ix, iy, iw = (list(q_names).index(n) for n in ("base_x", "base_y", "base_yaw"))

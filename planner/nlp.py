@@ -378,7 +378,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     # ---- rows outside the intervals: the task's ----------------------------------------------------
     T = s.hm * ca.sum1(H)
     row = N * n_k
-    task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed, s.turn_rate) if s.task == "cycle" else []
+    task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed, s.turn_rate, s.terrain.grade) if s.task == "cycle" else []
     if s.max_loading_rate is not None and nc:
         task_rows += loading_rate_rows(mat("fn"), H, s.hm, s.max_loading_rate, cyclic=s.task == "cycle")
     if s.standing_start and s.task == "reach" and nc:

@@ -22,6 +22,8 @@ from planner.terrain import frame_components, world_forces
 from planner.trajectory import Trajectory
 from urdf_io.morphology import Morphology
 
+SLOPE_FOOT_EDGES = 10     # a cycle on a slope starts with every contact this many edge roundings past its foot
+
 
 @dataclass(frozen=True)
 class PlanResult:
@@ -64,6 +66,16 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             raise ImpossibleTaskError(f"at the initial pose {what} is {-zb.min():.3f} m below the ground (the base "
                                       "is lowered until the lowest contact touches it): change [initial] joints "
                                       "or add a contact there")
+    if s.task == "cycle" and s.terrain.kind == "slope":
+        # a cycle repeats only where the ground does: on the incline, clear of the slope's rounded foot
+        xc = np.array(dyn.contact_pos(nlp.q_init))[0]
+        need = s.terrain.x0 + SLOPE_FOOT_EDGES * s.terrain.edge
+        if xc.min() < need:
+            fix = math.floor((xc.min() - SLOPE_FOOT_EDGES * s.terrain.edge - 0.1) * 10) / 10
+            raise ImpossibleTaskError(
+                f"a cycle on {s.terrain.describe()} walks on the incline, but at the start pose a contact is at "
+                f"x = {xc.min():.3f} m, behind the slope's foot (it must be at least {need:.3f} m): put the foot "
+                f"behind the character, e.g. --terrain slope:{s.terrain.angle_deg:g},{fix:g}")
     T_max = s.nodes * s.hm * s.h_max
     if s.task == "reach":
         v_needed = s.distance / T_max

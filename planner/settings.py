@@ -16,7 +16,8 @@ class PlanSettings:
 
     task: ``reach`` (start at rest in the initial pose, end with base x >= ``distance``) or
     ``cycle`` (periodic gait: final state = initial state except base x, which advances by
-    ``speed`` x period). ``integrator``: the transcription of each interval (planner.transcription):
+    ``speed`` x period, and on a slope base z, which climbs with it; ``turn_rate``: turned and moved
+    along an arc). ``integrator``: the transcription of each interval (planner.transcription):
     ``radau3`` (default: Radau IIA collocation, order 5, so each step is the continuous motion under its
     held torque and force), ``radau2``, ``gauss2``, ``hermite_simpson``, ``midpoint``, ``backward``
     Euler (the first round's), ``trapezoidal`` or ``forward`` Euler (the method's paper). ``max_grf``
@@ -168,9 +169,13 @@ class PlanSettings:
         if not isinstance(self.terrain, Terrain):
             bad("terrain", "must be a planner.terrain.Terrain")
         self.terrain.validate()
-        if self.task == "cycle" and not self.terrain.is_flat:
-            raise PlannerInputError(f"--terrain: {self.terrain.describe()}: a --cycle loops on flat ground only "
-                                    "(plan a reach task on this terrain)")
+        if self.task == "cycle" and self.terrain.kind not in ("flat", "slope"):
+            raise PlannerInputError(f"--terrain: {self.terrain.describe()}: a --cycle loops on flat ground or a slope "
+                                    "only (on stairs or a height map the ground under it does not repeat: plan a "
+                                    "reach task on this terrain)")
+        if self.task == "cycle" and self.terrain.kind == "slope" and self.turn_rate != 0.0:
+            raise PlannerInputError(f"--terrain: {self.terrain.describe()}: a turning --cycle loops on flat ground "
+                                    "only (on a slope the ground turns under it: drop --turn-rate)")
         for name in ("heading", "goal", "turn_rate"):
             v = getattr(self, name)
             if v is None or v == 0.0:

@@ -64,6 +64,12 @@ class Terrain:
         _, hx, hy = self._eval(x, y)
         return hx, hy
 
+    @property
+    def grade(self) -> float:
+        """dz/dx of a slope's incline (tan of its angle); 0 for every other kind. A cycle on a slope
+        climbs grade x its advance per period."""
+        return math.tan(math.radians(self.angle_deg)) if self.kind == "slope" else 0.0
+
     def gap(self, p, sagittal_y: bool = False):
         """Vertical height of points p (3 x n) above the surface; flat: exactly p[2, :]."""
         if self.is_flat:

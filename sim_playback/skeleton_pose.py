@@ -112,15 +112,16 @@ def frame_grid(traj: Trajectory, fps: float, loops: int = 1) -> tuple[np.ndarray
 def _tile_loops(traj: Trajectory, q: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, float]:
     """A cycle's frames ``q`` (F, nq; coordinates within the period) carried into loop ``loop`` (F,) by
     the planar move from its first node to its last: base x and y (3d) advance, base_yaw (3d) turns,
-    every other coordinate repeats. The move is the rigid motion G(p) = Rz(a) (p - p0) + pN about the
+    base z climbs on a slope, every other coordinate repeats. The move is the rigid motion G(p) = Rz(a) (p - p0) + pN about the
     vertical (a = yaw_N - yaw_0; a straight cycle: a = 0, x advances), so loop l is G applied l times:
     a turning cycle (``--turn-rate``) walks its circle. Returns (q, gap), ``gap`` the largest
-    |q(T) - G(q(0))| over the coordinates G does not carry (z, roll, pitch, joints), rad or m."""
+    |q(T) - G(q(0))| over the coordinates G does not carry (z off a slope, roll, pitch, joints), rad or m."""
     names = list(traj.q_names)
     ix = names.index("base_x")
     iy = names.index("base_y") if "base_y" in names else None
     iw = names.index("base_yaw") if "base_yaw" in names else None
-    carried = [i for i in (ix, iy, iw) if i is not None]
+    iz = names.index("base_z") if traj.terrain_model().kind == "slope" else None   # a cycle up a slope climbs
+    carried = [i for i in (ix, iy, iw, iz) if i is not None]
     gap = float(np.delete(np.abs(traj.q[-1] - traj.q[0]), carried).max(initial=0.0))
     q = q.copy()
     p0 = np.array([traj.q[0, ix], traj.q[0, iy] if iy is not None else 0.0])
@@ -142,6 +143,8 @@ def _tile_loops(traj: Trajectory, q: np.ndarray, loop: np.ndarray) -> tuple[np.n
         q[:, iy] = moved[:, 1]
     if iw is not None:
         q[:, iw] += ang
+    if iz is not None:
+        q[:, iz] += loop * float(traj.q[-1, iz] - traj.q[0, iz])
     return q, gap
 
 

@@ -134,12 +134,16 @@ def test_old_trajectory_files_load_as_flat(plan_dir, tmp_path):
     assert Trajectory.load(tmp_path / "new.npz").terrain_model() == parse_terrain("slope:7")
 
 
-def test_a_cycle_on_terrain_is_refused():
+def test_a_cycle_on_ground_that_does_not_repeat_is_refused():
     from planner.errors import PlannerInputError
     from planner.settings import PlanSettings
 
-    with pytest.raises(PlannerInputError, match="flat ground only"):
-        PlanSettings(task="cycle", terrain=parse_terrain("slope:5")).validate()
+    for spec in ("stairs:0.05,0.25,0.2,3", "heightmap:" + str(Path(__file__).parents[1] / "docs/terrain/bumps5.csv") + ",0.1"):
+        with pytest.raises(PlannerInputError, match="flat ground or a slope only"):
+            PlanSettings(task="cycle", terrain=parse_terrain(spec)).validate()
+    with pytest.raises(PlannerInputError, match="turning --cycle loops on flat ground only"):
+        PlanSettings(task="cycle", mode="3d", turn_rate=0.5, terrain=parse_terrain("slope:5,-1")).validate()
+    PlanSettings(task="cycle", terrain=parse_terrain("slope:5,-1")).validate()
 
 
 # ---- plans ------------------------------------------------------------------------------------------
@@ -336,3 +340,40 @@ def test_rows_push_along_the_terrain_normal_and_slip_in_its_tangent_plane(mode):
     w[2 * nq + iz] = q0[iz] + 1e-3 * t1[2]
     along = np.array(rows(w)).ravel()[:K]
     assert np.allclose(along, dirs[:, 0] * 1e-3 / dt, atol=1e-9)
+
+
+def test_a_cycle_up_a_slope_loops_climbing_and_replays(tmp_path, _private_dynamics_cache):
+    """A Finger Runner cycle up 10 degrees: the last node is the first moved forward by speed x T and up
+    by tan(10 deg) of that, feet on the slope inside its cone, and MuJoCo on the same slope follows it
+    under its feedback law (measured: verify --perturb passes every perturbation, 97-112%). A slope
+    whose foot is under the start pose is refused with the spec that fixes it."""
+    from planner.errors import ImpossibleTaskError
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+    from urdf_io import load_character
+
+    m = load_character("finger_runner")
+    with pytest.raises(ImpossibleTaskError, match=r"behind the slope's foot.*--terrain slope:10,-0\.2"):
+        plan(m, PlanSettings(task="cycle", nodes=40, terrain=parse_terrain("slope:10")), tmp_path / "bad", quiet=True)
+    res = plan(m, PlanSettings(task="cycle", nodes=40, terrain=parse_terrain("slope:10,-0.5")), tmp_path / "up", quiet=True)
+    assert res.converged, (res.status, res.report["within_tolerance"])
+    traj = Trajectory.load(tmp_path / "up" / "trajectory.npz")
+    names = list(traj.q_names)
+    ix, iz = names.index("base_x"), names.index("base_z")
+    dx = traj.q[-1, ix] - traj.q[0, ix]
+    assert dx == pytest.approx(PlanSettings().speed * traj.t[-1], abs=1e-6)
+    assert traj.q[-1, iz] - traj.q[0, iz] == pytest.approx(np.tan(np.radians(10)) * dx, abs=1e-6)
+    rest = [i for i in range(len(names)) if i not in (ix, iz)]
+    assert np.abs(traj.q[-1, rest] - traj.q[0, rest]).max() < 1e-6
+    assert np.abs(traj.qd[-1] - traj.qd[0]).max() < 1e-6
+    gap, loaded, fn, ft = _contacts_on_terrain(traj, MU)
+    assert gap.min() > -1e-6 and loaded.any()
+    _on_the_surface(res, traj, gap, fn)
+    assert np.all(ft <= MU * fn + 1e-6 * traj.mass * 9.81)
+    pytest.importorskip("mujoco")
+    from planner.gains import Gains
+    from sim_playback.replay import replay
+
+    r = replay(traj, m, gains=Gains.load(tmp_path / "up" / "gains.npz"))
+    assert not r.fell and 0.9 <= r.distance / r.planned_distance <= 1.1
+    assert r.base_pos[-1, 2] - r.base_pos[0, 2] > 0.8 * np.tan(np.radians(10)) * dx     # it climbed
