@@ -82,6 +82,9 @@ def register(sub) -> None:
                           "the end (it ends on its feet, not in a leap to the finish)")
     end.add_argument("--no-landed-end", dest="landed_end", action="store_false",
                      help="reach: the plan may end in the air")
+    p.add_argument("--load-share", type=float, metavar="S",
+                   help="cycle: every contact carries, averaged over the period, at least S of an equal split of "
+                        f"the body weight (0 to 1; default {PlanSettings.load_share:g}; 0: no rule)")
     p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
@@ -134,6 +137,7 @@ def settings_from_args(m, args) -> PlanSettings:
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        load_share=args.load_share if args.load_share is not None else PlanSettings.load_share,
         **contact_rules(args, d),
         effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,

@@ -244,6 +244,16 @@ def standing_start_rows(FN) -> list[Row]:
     return [("standing_start", ca.sum2(FN[0, :]), 1.0, np.inf)]
 
 
+def load_share_rows(FN, H, share: float) -> list[Row]:
+    """A cycle uses every contact: averaged over the period, each contact's normal force is at least
+    ``share`` of an equal split of the body weight, sum_k h_k (fn[k, c] - share / nc) >= 0 (fn in body
+    weights). On flat ground a loop's normal forces average one body weight in all, so share 1 is an
+    even split and 0.5 lets a contact carry half its equal part. Without it the default cycles limped
+    or left feet unused (the Giraffe's and the Canine's uphill cycle with a hind foot never loaded)."""
+    nc = FN.shape[1]
+    return [("load_share", ca.mtimes(H.T, FN - share / nc).T, 0.0, np.inf)]
+
+
 def landed_end_rows(Q, QD, FN, q_names, terrain) -> list[Row]:
     """A reach ends on its feet: the last step's contacts carry at least the body weight and the base's
     height above the ground is not falling at the last node. Without it every 8 m sprint ended with a

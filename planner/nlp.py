@@ -25,7 +25,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, loading_rate_rows, periodic_rows,
+from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, load_share_rows, loading_rate_rows,
+                                 periodic_rows,
                                  standing_start_rows)
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
@@ -385,6 +386,8 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         task_rows += standing_start_rows(mat("fn"))
     if s.landed_end and s.task == "reach" and nc:
         task_rows += landed_end_rows(Q, QD, mat("fn"), lay.q_names, s.terrain)
+    if s.load_share > 0 and s.task == "cycle" and nc:
+        task_rows += load_share_rows(mat("fn"), H, s.load_share)
     if task_rows:
         for name, expr, lo, hi in task_rows:
             expr = ca.vec(expr)

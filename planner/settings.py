@@ -52,6 +52,8 @@ class PlanSettings:
     standing_start: bool = False           # reach: the first step's contacts carry at least the body weight
                                            # (the plan starts standing, not in a free fall from the pose)
     landed_end: bool = False               # reach: the last step's too (it ends on its feet, not mid-leap)
+    load_share: float = 0.0                # cycle: every contact carries, averaged over the period, at least
+                                           # this share of an equal split of the body weight (0: no rule)
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom
@@ -143,6 +145,8 @@ class PlanSettings:
         if self.solver == "fatrop" and self.max_loading_rate is not None:
             bad("solver", "fatrop cannot hold the loading-rate limit (its rows tie neighbouring steps' forces): add "
                 "--max-loading-rate 0 or use ipopt")
+        if not (isinstance(self.load_share, (int, float)) and math.isfinite(self.load_share) and 0.0 <= self.load_share <= 1.0):
+            bad("load_share", "must be a number from 0 to 1 (the share of an equal split of the body weight)")
         if self.solver == "fatrop" and (self.standing_start or self.landed_end) and self.task == "reach":
             bad("solver", "fatrop cannot hold the standing start or the landed end (rows of the first or last "
                 "step's forces outside its stage-wise form): add --no-standing-start --no-landed-end or use ipopt")

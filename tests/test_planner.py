@@ -520,6 +520,38 @@ def test_standing_start_and_landed_end_load_the_first_and_last_steps(runner, tmp
     assert t.base_pos[-1, 0] >= 0.4 - 1e-6
 
 
+def test_load_share_makes_a_cycle_use_every_contact(runner, tmp_path):
+    """--load-share S: averaged over a cycle, each contact's normal force is at least S of an equal split
+    of the body weight (here 0.9 of half a body weight per foot), as the row sum_k h_k (fn - S / nc) >= 0
+    says; the row alone, evaluated by hand, is zero at an even split and negative below the share."""
+    import casadi as ca
+
+    from planner.constraints import load_share_rows
+
+    FN, H = ca.SX.sym("fn", 3, 2), ca.SX.sym("h", 3)
+    (name, expr, lo, hi), = load_share_rows(FN, H, 0.5)
+    f = ca.Function("r", [FN, H], [expr])
+    h = np.array([1.0, 0.9, 0.8])
+    assert (name, lo, hi) == ("load_share", 0.0, np.inf)
+    assert np.allclose(np.array(f(np.full((3, 2), 0.25), h)).ravel(), 0.0)            # exactly the share
+    assert np.array(f(np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 0.3]]), h)).ravel()[1] < 0   # one foot under it
+    r = plan(runner, PlanSettings(task="cycle", nodes=30, load_share=0.9), tmp_path, quiet=True)
+    assert r.converged, r.report["status"]
+    t = r.trajectory
+    dt = np.diff(t.t)
+    mean = (t.contact_force[:, :, 2] * dt[:, None]).sum(axis=0) / dt.sum() / (t.mass * 9.81)
+    assert np.all(mean >= 0.9 * 0.5 - 1e-4), mean          # without the row this cycle limps: 0.27 / 0.73 bw
+    assert r.report["settings"]["load_share"] == 0.9
+    with pytest.raises(PlannerInputError, match="--load-share 1.5: must be a number from 0 to 1"):
+        PlanSettings(task="cycle", load_share=1.5).validate()
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+
+    ap = build_parser()
+    assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner", "--cycle"])).load_share == PlanSettings.load_share
+    assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner", "--cycle", "--load-share", "0"])).load_share == 0
+
+
 def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
     """The defaults are the settings' (loaded feet stick, force only on landed feet, loading rate 60 bw/s);
     --slide, --no-land-first and --max-loading-rate 0 give the first round's rules back; a character
