@@ -83,7 +83,7 @@ def register(sub) -> None:
     end.add_argument("--no-landed-end", dest="landed_end", action="store_false",
                      help="reach: the plan may end in the air")
     p.add_argument("--load-share", type=float, metavar="S",
-                   help="cycle: every contact carries, averaged over the period, at least S of an equal split of "
+                   help="every contact carries, averaged over the plan (a cycle's period), at least S of an equal split of "
                         f"the body weight (0 to 1; default {PlanSettings.load_share:g}; 0: no rule)")
     p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")

@@ -245,10 +245,11 @@ def standing_start_rows(FN) -> list[Row]:
 
 
 def load_share_rows(FN, H, share: float) -> list[Row]:
-    """A cycle uses every contact: averaged over the period, each contact's normal force is at least
+    """A plan uses every contact: averaged over its time (a cycle's period), each contact's normal force is at least
     ``share`` of an equal split of the body weight, sum_k h_k (fn[k, c] - share / nc) >= 0 (fn in body
-    weights). On flat ground a loop's normal forces average one body weight in all, so share 1 is an
-    even split and 0.5 lets a contact carry half its equal part. Without it the default cycles limped
+    weights). On flat ground a loop's normal forces average one body weight in all (a reach's nearly,
+    starting and ending at rest or level), so share 1 is an even split and 0.5 lets a contact carry
+    half its equal part. Without it the default cycles limped
     or left feet unused (the Giraffe's and the Canine's uphill cycle with a hind foot never loaded)."""
     nc = FN.shape[1]
     return [("load_share", ca.mtimes(H.T, FN - share / nc).T, 0.0, np.inf)]

@@ -51,6 +51,7 @@ _TASK_ROWS = {
     "loading_rate": ("the loading-rate limit ties each step's forces to the next step's", "--max-loading-rate 0"),
     "standing_start": ("the standing start sums the first step's forces in a row of its own", "--no-standing-start"),
     "landed_end": ("the landed end sums the last step's forces in a row of its own", "--no-landed-end"),
+    "load_share": ("the load share sums each contact's force over every step", "--load-share 0"),
 }
 
 

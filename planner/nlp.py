@@ -386,7 +386,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
         task_rows += standing_start_rows(mat("fn"))
     if s.landed_end and s.task == "reach" and nc:
         task_rows += landed_end_rows(Q, QD, mat("fn"), lay.q_names, s.terrain)
-    if s.load_share > 0 and s.task == "cycle" and nc:
+    if s.load_share > 0 and nc:
         task_rows += load_share_rows(mat("fn"), H, s.load_share)
     if task_rows:
         for name, expr, lo, hi in task_rows:

@@ -385,8 +385,7 @@ def contact_rules_text(s: PlanSettings) -> str:
         f"at most {s.max_grf:g} bw per contact" if s.max_grf else "no force cap"]
         + (["starts standing"] if s.standing_start and s.task == "reach" else [])
         + (["ends on its feet"] if s.landed_end and s.task == "reach" else [])
-        + ([f"every contact carries at least {s.load_share:g} of its equal share"] if s.load_share and s.task == "cycle"
-           else []))
+        + ([f"every contact carries at least {s.load_share:g} of its equal share"] if s.load_share else []))
 
 
 def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):

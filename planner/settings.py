@@ -52,8 +52,8 @@ class PlanSettings:
     standing_start: bool = False           # reach: the first step's contacts carry at least the body weight
                                            # (the plan starts standing, not in a free fall from the pose)
     landed_end: bool = False               # reach: the last step's too (it ends on its feet, not mid-leap)
-    load_share: float = 0.0                # cycle: every contact carries, averaged over the period, at least
-                                           # this share of an equal split of the body weight (0: no rule)
+    load_share: float = 0.0                # every contact carries, averaged over the plan (a cycle's period),
+                                           # at least this share of an equal split of the body weight (0: no rule)
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom
@@ -150,6 +150,9 @@ class PlanSettings:
         if self.solver == "fatrop" and (self.standing_start or self.landed_end) and self.task == "reach":
             bad("solver", "fatrop cannot hold the standing start or the landed end (rows of the first or last "
                 "step's forces outside its stage-wise form): add --no-standing-start --no-landed-end or use ipopt")
+        if self.solver == "fatrop" and self.load_share > 0:
+            bad("solver", "fatrop cannot hold the load share (a row of each contact's force over every step): add "
+                "--load-share 0 or use ipopt")
         if self.solver == "fatrop" and self.task == "cycle":
             bad("solver", "fatrop cannot hold a cycle's periodicity (it couples the first and last stages): use ipopt")
         if self.guess not in ("still", "gait"):

@@ -80,3 +80,7 @@ def test_refusals_name_the_reason():
         stage_layout(build_nlp(m, dyn, PlanSettings(distance=0.3, nodes=6)))
     with pytest.raises(PlannerInputError, match="loading-rate"):
         PlanSettings(solver="fatrop", max_loading_rate=60.0).validate()
+    with pytest.raises(PlannerInputError, match=r"load share sums each contact's force.*--load-share 0"):
+        stage_layout(build_nlp(m, dyn, PlanSettings(distance=0.3, nodes=6, max_loading_rate=None, load_share=0.5)))
+    with pytest.raises(PlannerInputError, match="--load-share 0 or use ipopt"):
+        PlanSettings(solver="fatrop", max_loading_rate=None, load_share=0.5).validate()
