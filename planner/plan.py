@@ -234,11 +234,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     """Plan a gait. Writes ``trajectory.npz``, ``report.json`` and ``solver.log`` to ``out_dir``."""
     s = s.validate()
     out = Path(out_dir) if out_dir is not None else None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
     import tempfile
 
-    logdir = out if out is not None else Path(tempfile.mkdtemp(prefix="gaitforge-"))
     t_all = time.monotonic()
     t0 = time.perf_counter()
     dyn = get_dynamics(m, s.mode)
@@ -250,6 +247,9 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     fine = build_nlp(m, dyn, s)
     t_nlp = time.perf_counter() - t0
     precheck(m, dyn, s, fine)
+    if out is not None:        # only once the task is possible: a refused plan leaves no empty folder
+        out.mkdir(parents=True, exist_ok=True)
+    logdir = out if out is not None else Path(tempfile.mkdtemp(prefix="gaitforge-"))
     stages = []
     deadline = None if s.max_time is None else time.monotonic() + s.max_time
     interrupted = False
