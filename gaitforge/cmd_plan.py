@@ -84,7 +84,8 @@ def register(sub) -> None:
                      help="reach: the plan may end in the air")
     p.add_argument("--load-share", type=float, metavar="S",
                    help="every contact carries, averaged over the plan (a cycle's period), at least S of an equal split of "
-                        f"the body weight (0 to 1; default {PlanSettings.load_share:g}; 0: no rule)")
+                        f"the body weight (0 to 1; default: the character's [planning] load_share, else "
+                        f"{PlanSettings.load_share:g}; 0: no rule)")
     p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
@@ -137,7 +138,7 @@ def settings_from_args(m, args) -> PlanSettings:
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
-        load_share=args.load_share if args.load_share is not None else PlanSettings.load_share,
+        load_share=args.load_share if args.load_share is not None else d.load_share,
         **contact_rules(args, d),
         effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,

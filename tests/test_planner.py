@@ -552,6 +552,27 @@ def test_load_share_makes_a_cycle_use_every_contact(runner, tmp_path):
     assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner", "--cycle", "--load-share", "0"])).load_share == 0
 
 
+def test_character_file_load_share_is_the_characters_default(tmp_path):
+    """[planning] load_share sets the character's default, the command line overrides it, and a share
+    above 1 is refused naming the element."""
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from urdf_io import MorphologyError, characters_dir
+
+    src = characters_dir() / "finger_runner" / "finger_runner.toml"
+    text = src.read_text().replace('urdf = "', f'urdf = "{src.parent}/', 1)
+    toml = tmp_path / "fr.toml"
+    toml.write_text(text.replace("[planning]", "[planning]\nload_share = 0.5", 1))
+    ap = build_parser()
+    m = load_character(toml)
+    assert m.planning.load_share == 0.5
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml), "--cycle"])).load_share == 0.5
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml), "--cycle", "--load-share", "0"])).load_share == 0
+    toml.write_text(text.replace("[planning]", "[planning]\nload_share = 1.5", 1))
+    with pytest.raises(MorphologyError, match="planning.load_share"):
+        load_character(toml)
+
+
 def test_cli_contact_rules_default_on_and_switch_off(tmp_path):
     """The defaults are the settings' (loaded feet stick, force only on landed feet, loading rate 60 bw/s);
     --slide, --no-land-first and --max-loading-rate 0 give the first round's rules back; a character

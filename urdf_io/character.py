@@ -21,6 +21,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     plane = "sagittal"; height_band = 0.4; mu = 5.0; distance = 8.0; speed = 1.0
     nodes = 150; hm = 0.02; friction_directions = 10
     max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)
+    load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
 """
 from __future__ import annotations
 
@@ -54,7 +55,7 @@ JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
-                  "max_loading_rate": float, "terrain": dict}
+                  "max_loading_rate": float, "load_share": float, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 
 
@@ -332,6 +333,9 @@ def load_toml(path: str | Path) -> Morphology:
             pk[k] = _num(v, file, f"planning.{k}")
             if pk[k] < 0:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is negative")
+            if k == "load_share" and pk[k] > 1:
+                raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 1 (the share of an equal split "
+                                           "of the body weight each contact carries)")
     raw = read_model(urdf_path)
     name = doc.get("name", path.stem)
     if "name" in doc and not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", name) and ".." not in name):

@@ -74,7 +74,8 @@ class PlanningDefaults:
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
     scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
     the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
-    body weights per second (0: no limit)."""
+    body weights per second (0: no limit); ``load_share`` each contact's least share of an equal split of
+    the body weight, averaged over a plan (0: no rule)."""
 
     plane: str = "sagittal"
     height_band: float = 0.4
@@ -86,6 +87,7 @@ class PlanningDefaults:
     friction_directions: int = 10
     max_grf: float = 3.0               # body weights: peak normal force of any one contact
     max_loading_rate: float = 60.0     # body weights per second: how fast it may change (0: no limit)
+    load_share: float = 0.0            # each contact's least share of an equal split of the body weight (0: no rule)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

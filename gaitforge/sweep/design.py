@@ -43,7 +43,7 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
                                             plan.get("solver", PlanSettings.solver))
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=d.hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=d.height_band,
-                     max_grf=d.max_grf)
+                     max_grf=d.max_grf, load_share=d.load_share)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
