@@ -132,9 +132,18 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
     """Decision-variable values of an earlier plan (any node count), for a warm start."""
     dyn, s = nlp.dyn, nlp.settings
     lay = dyn.layout
-    if traj.mode != s.mode:
-        raise WarmStartError(f"the warm-start plan is in {traj.mode} mode, this plan is {s.mode}")
     names = list(traj.q_names)
+    tq, tqd = traj.q, traj.qd
+    if traj.mode != s.mode:
+        if not (traj.mode == "sagittal" and s.mode == "3d"):
+            raise WarmStartError(f"the warm-start plan is in {traj.mode} mode, this plan is {s.mode} (a 3d plan "
+                                 "can start from a sagittal one, not the other way)")
+        # a sagittal plan is a 3d one that stays in its plane: no sideways motion, roll or yaw; its held
+        # joints (the out-of-plane ones) are in the file at their held values
+        extra = [n for n in ("base_y", "base_roll", "base_yaw") if n not in names]
+        names += extra
+        tq = np.hstack([tq, np.zeros((len(tq), len(extra)))])
+        tqd = np.hstack([tqd, np.zeros((len(tqd), len(extra)))])
     missing = [n for n in lay.q_names if n not in names]
     if missing:
         raise WarmStartError(f"the warm-start plan lacks coordinates {', '.join(missing)} of this character")
@@ -143,7 +152,7 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
     cols = [names.index(n) for n in lay.q_names]
     N = traj.n_intervals
     mg = nlp.scales.mg
-    q, qd = traj.q[:, cols], traj.qd[:, cols]
+    q, qd = tq[:, cols], tqd[:, cols]
     u = np.stack([traj.tau[:, list(traj.tau_names).index(n)] / nlp.scales.tau_max[k]
                   for k, n in enumerate(lay.joint_names)], axis=1) if lay.nj else np.zeros((N, 0))
     fn_w, ft_w = frame_components(s.terrain, s.mode, traj.contact_force, traj.contact_pos[1:])   # flat: F_z, F_xy
@@ -230,8 +239,9 @@ def cost_of_transport(traj: Trajectory) -> float:
 
 
 def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
-         warm_start: Trajectory | None = None, quiet: bool = False) -> PlanResult:
-    """Plan a gait. Writes ``trajectory.npz``, ``report.json`` and ``solver.log`` to ``out_dir``."""
+         warm_start: Trajectory | None = None, quiet: bool = False, _seed_only: bool = False) -> PlanResult:
+    """Plan a gait. Writes ``trajectory.npz``, ``report.json`` and ``solver.log`` to ``out_dir``.
+    (``_seed_only``: the solve stages alone, for a seed: no physics report, law or files.)"""
     s = s.validate()
     out = Path(out_dir) if out_dir is not None else None
     import tempfile
@@ -253,6 +263,20 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     stages = []
     deadline = None if s.max_time is None else time.monotonic() + s.max_time
     interrupted = False
+    if warm_start is None and sagittal_seed_applies(s):
+        seed = _sagittal_seed(m, s, deadline, quiet)
+        if seed is not None:
+            stages += [dict(st, stage="sagittal " + st["stage"]) for st in seed.report["stages"]]
+            if seed.interrupted:     # stopped there: the sagittal iterate, lifted into 3d, is the result
+                vals = values_from_trajectory(seed.trajectory, fine)
+                traj = trajectory_from_values(m, fine, vals, s.task)
+                return _finish(m, s, fine, dyn, traj, vals, stages, out, f"{seed.status} (in the sagittal stage)",
+                               False, True, t_dyn, t_nlp, t_all)
+            if seed.converged:
+                warm_start = seed.trajectory
+                _log("  3d stage: on from the sagittal plan, lifted into 3d", quiet)
+            else:
+                _log(f"  sagittal stage: not converged ({seed.status}); 3d from its own coarse stage", quiet)
     with StopOnSignal() as stop:
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)
@@ -278,7 +302,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                     vals_c = coarse.vars.unpack(oc.x)
                     traj = trajectory_from_values(m, coarse, vals_c, s.task)
                     return _finish(m, s, coarse, dyn, traj, vals_c, stages, out, oc.status, False, True,
-                                   t_dyn, t_nlp, t_all)
+                                   t_dyn, t_nlp, t_all, _seed_only)
                 vals = settle_contacts(resample(coarse.vars.unpack(oc.x), s.nodes), fine)
                 mu_init = 1e-4
             else:
@@ -373,7 +397,31 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             interrupted = oe.halted
     vals = fine.vars.unpack(x)
     traj = trajectory_from_values(m, fine, vals, s.task)
-    return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all)
+    return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all,
+                   _seed_only)
+
+
+def sagittal_seed_applies(s: PlanSettings) -> bool:
+    """A 3d plan starts from its sagittal twin (``sagittal_seed``) when the task lies in the plane: a reach
+    or cycle without --heading, --to or --turn-rate."""
+    return (s.mode == "3d" and s.sagittal_seed and s.heading is None and s.goal is None and not s.turn_rate)
+
+
+def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool) -> PlanResult | None:
+    """The plan in the sagittal plane (its coarse and fine stages only), to start a 3d solve from: the 3d
+    solve from it needs far fewer iterations than from the gait seed (the Humanoid's 8 m: 387 + a
+    tighten stage against 389 coarse + 780 fine; bench/NOTES.md, ninth session). None when the
+    sagittal model cannot take the task (e.g. legs that swing only sideways): the 3d solve then starts
+    from its own seed."""
+    from planner.errors import PlannerError
+
+    left = None if deadline is None else max(1.0, deadline - time.monotonic())
+    _log("  sagittal stage: the plan in the sagittal plane first, the 3d solve then starts from it", quiet)
+    try:
+        return plan(m, s.with_(mode="sagittal", energy_stage=False, max_time=left), None, quiet=quiet, _seed_only=True)
+    except PlannerError as e:
+        _log(f"  sagittal stage: skipped ({e})", quiet)
+        return None
 
 
 def contact_rules_text(s: PlanSettings) -> str:
@@ -424,10 +472,14 @@ def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
             "first_iteration_s": None if o.t_first is None else o.t_first - t_all}
 
 
-def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all) -> PlanResult:
+def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all,
+            seed_only: bool = False) -> PlanResult:
     res = _residuals(s, nlp, dyn, traj)
     within = res.within_tolerance()
     converged = bool(success and not interrupted and all(within.values()))
+    if seed_only:
+        return PlanResult(trajectory=traj, report={"stages": stages, "status": status, "converged": converged},
+                          converged=converged, interrupted=bool(interrupted), status=status, out_dir=None)
     report = {
         "character": m.name,
         "source": m.source,

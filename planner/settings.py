@@ -52,6 +52,7 @@ class PlanSettings:
     standing_start: bool = False           # reach: the first step's contacts carry at least the body weight
                                            # (the plan starts standing, not in a free fall from the pose)
     landed_end: bool = False               # reach: the last step's too (it ends on its feet, not mid-leap)
+    sagittal_seed: bool = True             # 3d reach or cycle in the plane: plan it sagittal first, start from it
     load_share: float = 0.0                # every contact carries, averaged over the plan (a cycle's period),
                                            # at least this share of an equal split of the body weight (0: no rule)
     stage_contact: bool = False            # collocation: complementarity at interior stages as well

@@ -295,12 +295,43 @@ def test_3d_plan(runner, tmp_path):
     # (2.6e-4 against 1e-4), the 3d contact conditioning that issue 14 is about
     r = plan(runner, PlanSettings(mode="3d", nodes=16, distance=0.4, integrator="backward"), tmp_path, quiet=True)
     assert r.converged, r.status
+    # a reach in the plane: solved sagittal first, the 3d solve starting from it
+    assert [st["stage"] for st in r.report["stages"]][:2] == ["sagittal coarse", "sagittal fine"]
+    assert r.report["stages"][-1]["stage"] == "fine"
+    assert r.report["iterations"] == sum(st["iterations"] for st in r.report["stages"])
     tr = r.trajectory
     assert tr.q_names[:6] == ("base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw")
     assert tr.base_pos[-1, 0] >= 0.4 - 1e-6
     # ten friction directions: tangential forces may point sideways too, within the cone
     Ft = np.linalg.norm(tr.contact_force[:, :, :2], axis=2)
     assert np.all(Ft <= 5.0 * tr.contact_force[:, :, 2] + 1e-6)
+
+
+def test_a_sagittal_plan_lifts_into_3d_and_seeds_only_plane_tasks(runner, _runner_plan):
+    """A sagittal plan is a 3d one that stays in its plane: lifted as a 3d warm start, its x, z, pitch and
+    joints are kept and y, roll and yaw are 0. The sagittal seed applies to 3d reaches and cycles in the
+    plane only (not with a heading, a goal or a turn, nor when switched off), and a 3d plan cannot seed a
+    sagittal one."""
+    from planner.errors import WarmStartError
+    from planner.nlp import build_nlp
+    from planner.plan import sagittal_seed_applies, values_from_trajectory
+
+    sag = Trajectory.load(_runner_plan / "trajectory.npz")
+    s3 = PlanSettings(mode="3d", nodes=sag.n_intervals, hm=0.01, distance=0.4)
+    nlp = build_nlp(runner, get_dynamics(runner, "3d"), s3)
+    q = values_from_trajectory(sag, nlp)["q"]
+    names3 = list(nlp.dyn.layout.q_names)
+    for n in ("base_y", "base_roll", "base_yaw"):
+        assert np.all(q[:, names3.index(n)] == 0.0)
+    for n in ("base_x", "base_z", "base_pitch") + tuple(runner.sagittal_joint_names()):
+        assert np.array_equal(q[:, names3.index(n)], sag.q[:, list(sag.q_names).index(n)]), n
+    assert sagittal_seed_applies(s3)
+    for kw in (dict(heading=0.3), dict(goal=(0.4, 0.1)), dict(task="cycle", turn_rate=0.5), dict(sagittal_seed=False)):
+        assert not sagittal_seed_applies(PlanSettings(mode="3d", **kw))
+    assert sagittal_seed_applies(PlanSettings(mode="3d", task="cycle")) and not sagittal_seed_applies(PlanSettings())
+    tr3 = replace(sag, mode="3d")
+    with pytest.raises(WarmStartError, match="cannot|not the other way"):
+        values_from_trajectory(tr3, build_nlp(runner, get_dynamics(runner, "sagittal"), PlanSettings(nodes=8)))
 
 
 def test_bare_urdf_with_guessed_contacts_plans(tmp_path):
