@@ -444,17 +444,17 @@ def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):
 
 def _tighten_needed(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, quiet: bool) -> bool:
     """Whether a fine stage that met IPOPT's tol with eps above ``TIGHTEN`` of the complementarity
-    tolerance goes on: not when eps is within the tighten stage's own target (``TIGHTEN_LAST``) and every
-    residual is in tolerance (3d sprints spent 150-360 iterations, a quarter of their solve, taking eps
-    from 5e-5 or 7.5e-5 to 1e-5 there; bench/NOTES.md, eighth session)."""
+    tolerance goes on: not when eps is within the complementarity tolerance and every residual is in
+    tolerance, so the result is converged as the report defines it (3d sprints spent 150-360 iterations,
+    a quarter of their solve, taking eps from 5e-5 or 7.5e-5 to 1e-5 there, eighth session; the 3d
+    Humanoid's sprint from its sagittal twin 220+ iterations from 9.96e-5, ninth; bench/NOTES.md)."""
     eps = _eps(nlp, x)
-    if eps > TIGHTEN_LAST * TOLERANCES["max_complementarity"]:
+    if eps > TOLERANCES["max_complementarity"]:
         return True
     res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
     if not all(res.within_tolerance().values()):
         return True
-    _log(f"  tighten stage: not needed (eps {eps:.2e} within {TIGHTEN_LAST:g} of the tolerance, every residual "
-         "in tolerance)", quiet)
+    _log(f"  tighten stage: not needed (eps {eps:.2e} within the tolerance, every residual in tolerance)", quiet)
     return False
 
 

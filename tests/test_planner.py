@@ -675,8 +675,8 @@ def test_cli_bad_loading_rate_is_one_line_and_writes_nothing(plan_cli_error):
 
 def test_tighten_stage_is_skipped_only_when_eps_and_every_residual_are_in_tolerance(runner, tmp_path):
     """A fine stage that met IPOPT's tol with eps above half the tolerance skips the tighten stage when
-    eps is within 0.9 of it and every residual of the result holds; not when eps is above 0.9, nor when
-    a residual fails (here one node's knee moved 0.01 rad: the integration defect)."""
+    eps is within it and every residual of the result holds; not when eps is above it, nor when a
+    residual fails (here one node's knee moved 0.01 rad: the integration defect)."""
     from planner.nlp import build_nlp
     from planner.plan import _tighten_needed, values_from_trajectory
 
@@ -693,8 +693,8 @@ def test_tighten_stage_is_skipped_only_when_eps_and_every_residual_are_in_tolera
         v["q"][10, 3] += bump
         return _tighten_needed(s, nlp, dyn, runner, nlp.vars.pack(v), quiet=True)
 
-    assert not needed(0.7e-4)
-    assert needed(0.95e-4)
+    assert not needed(0.7e-4) and not needed(0.97e-4)
+    assert needed(1.05e-4)
     assert needed(0.7e-4, bump=0.01)
 
 
