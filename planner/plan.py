@@ -276,7 +276,7 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 warm_start = seed.trajectory
                 _log("  3d stage: on from the sagittal plan, lifted into 3d", quiet)
             else:
-                _log(f"  sagittal stage: not converged ({seed.status}); 3d from its own coarse stage", quiet)
+                _log(f"  sagittal stage: IPOPT did not succeed ({seed.status}); 3d from its own coarse stage", quiet)
     with StopOnSignal() as stop:
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)
@@ -325,7 +325,10 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
         _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
         status, success, x = of.status, of.success, of.x
         lam, interrupted = of.lam, of.halted
-        if success and not interrupted and _eps(fine, x) > eps_cap and _tighten_needed(s, fine, dyn, m, x, quiet):
+        # a seed needs no tighter eps than IPOPT's own stop gives it (the Finger Runner's sagittal sprint
+        # spent 358 tighten iterations for nothing a 3d solve would keep)
+        if (success and not interrupted and not _seed_only and _eps(fine, x) > eps_cap
+                and _tighten_needed(s, fine, dyn, m, x, quiet)):
             # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
             # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
             # a tighter tol, to the first iterate within 0.9 of the tolerance
@@ -474,12 +477,13 @@ def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
 
 def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all,
             seed_only: bool = False) -> PlanResult:
+    if seed_only:     # a seed for another solve: IPOPT's success is enough, no residual check or report
+        ok = bool(success and not interrupted)
+        return PlanResult(trajectory=traj, report={"stages": stages, "status": status, "converged": ok},
+                          converged=ok, interrupted=bool(interrupted), status=status, out_dir=None)
     res = _residuals(s, nlp, dyn, traj)
     within = res.within_tolerance()
     converged = bool(success and not interrupted and all(within.values()))
-    if seed_only:
-        return PlanResult(trajectory=traj, report={"stages": stages, "status": status, "converged": converged},
-                          converged=converged, interrupted=bool(interrupted), status=status, out_dir=None)
     report = {
         "character": m.name,
         "source": m.source,
