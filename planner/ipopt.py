@@ -18,6 +18,8 @@ _ITER_LINE = re.compile(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+([-+0-9.eE]+)\s+([-+0-9.
 # "Stopped_Within_Tolerance": our own stop at the first iterate whose eps and every constraint row
 # are within the asked-for tolerances (IPOPT would go on lowering eps, the objective, below them)
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stopped_Within_Tolerance")
+ACCEPT_VIOL = 10.0    # an accept test is tried at iterates whose rows are within this x constr_viol_tol ...
+ACCEPT_EVERY = 5      # ... at most every this many iterations (it costs a residual check)
 
 
 @dataclass
@@ -51,11 +53,13 @@ class _Monitor(ca.Callback):
     """IPOPT iteration callback: keeps the latest iterate, stops on Ctrl-C or a wall-clock limit."""
 
     def __init__(self, nx: int, ng: int, stop: threading.Event, deadline: float | None, eps_index: int,
-                 report, target: tuple | None = None):
+                 report, target: tuple | None = None, accept=None):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.stop, self.deadline = nx, ng, stop, deadline
         self.eps_index, self.report = eps_index, report
         self.target = target          # (eps, lbg, ubg, constraint tolerance): stop once an iterate meets it
+        self.accept = accept          # x -> bool: also stop at an iterate with eps on target, rows within
+        self.last_accept_try = -ACCEPT_EVERY   # ACCEPT_VIOL x the tolerance, that it accepts
         self.x = None
         self.iters = 0
         self.timed_out = False
@@ -97,9 +101,17 @@ class _Monitor(ca.Callback):
         if self.target is not None:
             eps, lbg, ubg, tol = self.target
             g = np.array(arg[2]).ravel()
-            if self.report.eps <= eps and max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0))) <= tol:
+            viol = max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
+            if self.report.eps <= eps and viol <= tol:
                 self.reached = True
                 return [1]
+            if (self.accept is not None and self.report.eps <= eps and viol <= ACCEPT_VIOL * tol
+                    and self.iters - self.last_accept_try >= ACCEPT_EVERY):
+                # rows not yet within constr_viol_tol, but perhaps the plan already passes its check
+                self.last_accept_try = self.iters
+                if self.accept(self.x):
+                    self.reached = True
+                    return [1]
         return [1 if self.stop.is_set() else 0]
 
 
@@ -143,10 +155,13 @@ class _Progress:
 
 def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Path, label: str,
           mu_init: float | None = None, stop: threading.Event | None = None, deadline: float | None = None,
-          quiet: bool = False, eps_target: float | None = None, lam: tuple[np.ndarray, np.ndarray] | None = None) -> SolveOutcome:
+          quiet: bool = False, eps_target: float | None = None, lam: tuple[np.ndarray, np.ndarray] | None = None,
+          accept=None) -> SolveOutcome:
     """Solve ``nlp`` (objective ``f`` if given) from ``x0``, writing IPOPT's log to ``log_path``.
     ``eps_target``: stop, successfully, at the first iterate with eps at most this and every
-    constraint within ``constr_viol_tol``. ``lam``: (lam_x, lam_g), the
+    constraint within ``constr_viol_tol``; with ``accept`` (x -> bool) also at the first with eps at
+    most that, every constraint within ``ACCEPT_VIOL`` x ``constr_viol_tol`` and ``accept(x)`` true
+    (tried every ``ACCEPT_EVERY`` iterations). ``lam``: (lam_x, lam_g), the
     multipliers of a nearby problem's solution ``x0``: IPOPT starts from them (warm_start_init_point)
     and moves ``x0`` off its bounds by 1e-9 only (its default push of 1e-2 scatters a warm start's
     resting contacts and zero forces; without multipliers a small push stalls it at the bounds)."""
@@ -155,7 +170,8 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     progress = _Progress(log_path, label, stream=None if quiet else sys.stderr)
     eps_index = nlp.vars.slice("eps").start
     target = None if eps_target is None else (eps_target, nlp.lbg, nlp.ubg, s.constr_viol_tol)
-    monitor = _Monitor(nlp.vars.n, nlp.ng, stop, deadline, eps_index, progress, target)
+    monitor = _Monitor(nlp.vars.n, nlp.ng, stop, deadline, eps_index, progress, target,
+                       accept if eps_target is not None else None)
     opts = {
         "ipopt.linear_solver": s.linear_solver,
         "ipopt.tol": s.tol,

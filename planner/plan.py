@@ -337,7 +337,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                  quiet)
             tight = _resettled(fine, tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER))
             ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
-                       deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"])
+                       deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"],
+                       accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
             stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
             _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
                  f"{_eps(fine, ot.x):.2e}", quiet)
@@ -459,6 +460,14 @@ def _tighten_needed(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, 
         return True
     _log(f"  tighten stage: not needed (eps {eps:.2e} within the tolerance, every residual in tolerance)", quiet)
     return False
+
+
+def _passes_check(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray) -> bool:
+    """Whether the iterate ``x`` of ``nlp`` passes the residual check as report.json makes it: the
+    tighten stage stops there, with eps on its target, even while IPOPT's rows are above
+    constr_viol_tol (its 1e-7 is 10x inside the residuals' 1e-6)."""
+    res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
+    return all(res.within_tolerance().values())
 
 
 def _breaks_a_residual(before, after) -> bool:

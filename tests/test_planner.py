@@ -739,3 +739,32 @@ def test_progress_lines_name_the_contact_rules():
     old = PlanSettings(no_slide=False, contact_at_start=False, max_loading_rate=None, max_grf=None)
     assert contact_rules_text(old) == ("loaded feet may slide on the cone, force may come while a foot falls in, "
                                        "no loading-rate limit, no force cap")
+
+
+def test_the_iteration_monitor_stops_on_target_or_on_an_accepted_iterate():
+    """The stage stop: at the first iterate with eps on target and every row within the tolerance; or,
+    with an accept test, at one with eps on target, rows within ACCEPT_VIOL x the tolerance and the
+    test passing (tried every ACCEPT_EVERY iterations); never with eps above the target."""
+    import threading
+    from types import SimpleNamespace
+
+    from planner.ipopt import ACCEPT_EVERY, ACCEPT_VIOL, _Monitor
+
+    lbg, ubg, tol = np.zeros(2), np.zeros(2), 1e-7
+    tried = []
+
+    def run(eps, viol, accept=None, n=1):
+        mon = _Monitor(3, 2, threading.Event(), None, 2, SimpleNamespace(eps=0.0), (1e-4, lbg, ubg, tol), accept)
+        out = []
+        for _ in range(n):
+            out.append(int(mon.eval([np.array([0.0, 0.0, eps]), 0.0, np.array([viol, 0.0])])[0]))
+        return mon.reached, out
+
+    assert run(5e-5, 0.5 * tol) == (True, [1])                       # on target
+    assert run(5e-5, 5 * tol) == (False, [0])                        # rows above the tolerance, no test
+    assert run(5e-5, 5 * tol, lambda x: tried.append(1) or True) == (True, [1])   # the plan passes its check
+    assert run(2e-4, 0.5 * tol, lambda x: True) == (False, [0])      # eps above target: never
+    assert run(5e-5, 2 * ACCEPT_VIOL * tol, lambda x: True) == (False, [0])       # rows too far off to try
+    calls = []
+    reached, out = run(5e-5, 5 * tol, lambda x: calls.append(1) and False, n=2 * ACCEPT_EVERY)
+    assert not reached and out == [0] * (2 * ACCEPT_EVERY) and len(calls) == 2      # throttled
