@@ -25,9 +25,8 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, load_share_rows, loading_rate_rows,
-                                 periodic_rows,
-                                 standing_start_rows)
+from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, load_share_rows,
+                                 loading_rate_rows, periodic_rows, standing_start_rows)
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
 from planner.terrain import FLAT, Terrain

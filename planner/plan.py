@@ -140,7 +140,7 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
                                  "can start from a sagittal one, not the other way)")
         # a sagittal plan is a 3d one that stays in its plane: no sideways motion, roll or yaw; its held
         # joints (the out-of-plane ones) are in the file at their held values
-        extra = [n for n in ("base_y", "base_roll", "base_yaw") if n not in names]
+        extra = [n for n in lay.q_names[:lay.n_base] if n not in names]
         names += extra
         tq = np.hstack([tq, np.zeros((len(tq), len(extra)))])
         tqd = np.hstack([tqd, np.zeros((len(tqd), len(extra)))])
@@ -453,10 +453,7 @@ def _tighten_needed(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, 
     a quarter of their solve, taking eps from 5e-5 or 7.5e-5 to 1e-5 there, eighth session; the 3d
     Humanoid's sprint from its sagittal twin 220+ iterations from 9.96e-5, ninth; bench/NOTES.md)."""
     eps = _eps(nlp, x)
-    if eps > TOLERANCES["max_complementarity"]:
-        return True
-    res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
-    if not all(res.within_tolerance().values()):
+    if eps > TOLERANCES["max_complementarity"] or not _passes_check(s, nlp, dyn, m, x):
         return True
     _log(f"  tighten stage: not needed (eps {eps:.2e} within the tolerance, every residual in tolerance)", quiet)
     return False
