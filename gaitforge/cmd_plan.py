@@ -9,6 +9,7 @@ from gaitforge import exitcodes
 from planner.errors import PlannerInputError, TerrainError
 from planner.plan import plan
 from planner.settings import PlanSettings
+from planner.step_accuracy import finer_step
 from planner.transcription import TRANSCRIPTIONS
 from planner.trajectory import Trajectory, TrajectoryFileError
 from urdf_io import MorphologyError, load_character
@@ -304,6 +305,10 @@ def run(args) -> int:
         print(f"  each step against continuous time: joint error median {acc['median']:.1e}, 90% {acc['p90']:.1e}, "
               f"worst {acc['max']:.1e} rad ({'within' if rep['step_accuracy']['meets_target'] else 'OUTSIDE'} "
               "the 1e-3 / 1e-2 rad target)")
+        finer = finer_step(acc["median"], acc["p90"], s.hm, s.nodes)
+        if finer is not None:
+            print(f"  the step is too coarse for this body's motion: replan with --hm {finer[0]:g} --nodes {finer[1]} "
+                  "(the same horizon; the error falls about as the step to the 4th power or faster)")
     loads = rep.get("loads")
     if loads:
         print(f"  loads: peak normal force {loads['peak_normal_bw']:.2f} body weights, peak loading rate "

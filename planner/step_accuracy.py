@@ -25,6 +25,21 @@ from planner.trajectory import Trajectory
 
 TARGET_MEDIAN = 1e-3     # rad: median joint error per step the transcription should reach (issue 11)
 TARGET_P90 = 1e-2        # rad: its 90th percentile
+STEP_ORDER = 4           # a step's error is taken to fall at least as fast as h^STEP_ORDER (radau3: ~h^5-6)
+
+
+def finer_step(median: float, p90: float, hm: float, nodes: int, *, order: float = STEP_ORDER,
+               safety: float = 0.9) -> tuple[float, int] | None:
+    """The master step ``hm`` (s) and node count that should bring a plan's per-step joint error
+    (``median``, ``p90``, rad) within TARGET_MEDIAN / TARGET_P90, keeping the horizon nodes x hm: the
+    error taken to scale as h^order, with a safety factor; None when it already meets the target. hm
+    is rounded down to 0.5 ms (at least 0.5 ms)."""
+    worst = max(median / TARGET_MEDIAN, p90 / TARGET_P90)
+    if not math.isfinite(worst) or worst <= 1.0:
+        return None
+    h = hm * safety * worst ** (-1.0 / order)
+    h = max(5e-4, math.floor(h / 5e-4) * 5e-4)
+    return h, int(math.ceil(nodes * hm / h - 1e-9))
 
 
 def _stats(a: np.ndarray, t: np.ndarray) -> dict:

@@ -143,3 +143,17 @@ def test_a_150_step_plan_takes_well_under_a_second_or_two():
     acc = step_errors(traj, dyn)
     assert time.perf_counter() - t0 < 3.0          # ~0.25 s alone on one core; margin for a shared machine
     assert acc.n_substeps == 40 and np.all(np.isfinite(acc.joint_error))
+
+
+def test_finer_step_keeps_the_horizon_and_shrinks_with_the_error():
+    from planner.step_accuracy import TARGET_P90, finer_step
+
+    assert finer_step(1e-4, 5e-3, 0.02, 60) is None                  # within the target: nothing to suggest
+    h, n = finer_step(1.3e-3, 3.0e-2, 0.02, 60)                      # the 0.09 kg sweep creature's figures
+    assert h < 0.02 and abs(h / 5e-4 - round(h / 5e-4)) < 1e-9      # whole half-milliseconds
+    assert n * h >= 60 * 0.02 - 1e-12 and (n - 1) * h < 60 * 0.02    # the horizon kept, no node more than needed
+    # under the h^4 model the suggested step brings the worse of the two ratios under 1 (with margin)
+    assert 3.0e-2 * (h / 0.02) ** 4 <= 0.9 * TARGET_P90
+    h2, _ = finer_step(1.3e-3, 3.0e-1, 0.02, 60)
+    assert h2 < h                                                    # a larger error asks for a finer step
+    assert finer_step(1.0, 10.0, 0.001, 10)[0] == 5e-4               # never below half a millisecond
