@@ -6,7 +6,8 @@ link gets base joints that match the plan's coordinates exactly (sagittal: slide
 Joints the sagittal plan held still are welded at their value. Each contact point gets a small sphere
 centred on it and the ground plane sits one sphere radius below z = 0, so a resting contact point is at
 z = 0 as in the plan (on a terrain, its boxes or height field sit one radius below its surface:
-``sim_playback.terrain_geoms``). Every other segment (body origin to child joint, body to contact point, stopped
+``sim_playback.terrain_geoms``), less ``contact_preload`` if any (a soft contact pushes only as it
+penetrates: with a preload the plan's feet at height 0 start pressed). Every other segment (body origin to child joint, body to contact point, stopped
 short of the sphere) is a capsule that collides with the ground only: it is there to notice when
 anything but a contact point touches the ground.
 
@@ -114,6 +115,10 @@ class ReplaySettings:
     mu: float = 5.0                    # ground friction coefficient
     sphere_radius: float = 0.01        # contact sphere radius / L
     contact_timeconst: float = 0.002   # s, MuJoCo solref time constant of every contact
+    # m: how far a contact sphere resting at the plan's height 0 sinks into the ground. MuJoCo's soft
+    # contact pushes only on a sphere that penetrates (under a load it settles about g tc^2 deep, tc the
+    # time constant: 0.04 mm at 2 ms); measured in bench/NOTES.md (tenth session)
+    contact_preload: float = 0.0
     fall_height: float = 0.5           # fell when |base z - planned z| > fall_height L ...
     fall_angle: float = 0.8            # ... or the base orientation is off the plan's by > this (rad)
     sample_rate: float = 200.0         # Hz, rate of the recorded time series
@@ -286,7 +291,8 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
     r = settings.sphere_radius * length
     fric = [settings.mu * pert.friction_scale, 0.005, 0.0001]
     solref = [settings.contact_timeconst, 1.0]
-    ground = add_ground(spec, mujoco, traj.terrain_model(), r, fric, solref)   # the plan's terrain
+    # the ground's surface sits a sphere radius below the plan's, less the preload
+    ground = add_ground(spec, mujoco, traj.terrain_model(), r - settings.contact_preload, fric, solref)   # the plan's terrain
     contact_points: dict[str, list[np.ndarray]] = {}
     for c in morph.contacts:
         contact_points.setdefault(c.body, []).append(np.asarray(c.point, dtype=float))
@@ -709,6 +715,18 @@ def plan_settings(traj: Trajectory, report: dict | None, morph: Morphology) -> t
     return str(s.get("integrator", "backward")), float(s.get("mu", morph.planning.mu))
 
 
+def _finer_step_hint(steps, report: dict | None) -> str:
+    """'; replan with --hm H --nodes N' when the steps miss their target and the plan's step is known."""
+    from planner.step_accuracy import finer_step
+
+    s = (report or {}).get("settings") or {}
+    try:
+        finer = finer_step(steps.median, steps.p90, float(s["hm"]), int(s["nodes"]))
+    except (KeyError, TypeError, ValueError):
+        return ""
+    return "" if finer is None else f"; replan with a finer step: --hm {finer[0]:g} --nodes {finer[1]} (same horizon)"
+
+
 def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
            settings: ReplaySettings | None = None, *, gains: Gains | None = None,
            perturb: bool | tuple[Perturbation, ...] = False) -> VerifyReport:
@@ -751,7 +769,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("steps", steps.meets_target,
               f"each step integrated in MuJoCo's dynamics under its held torque and force: joint error "
               f"median {steps.median:.1e}, 90% {steps.p90:.1e}, worst {steps.worst:.1e} rad (needs median <= 1e-3, "
-              "90% <= 1e-2)"),
+              "90% <= 1e-2)" + _finer_step_hint(steps, report)),
         Check("distance", main.reaches, f"{control} replay covered {main.distance:.3f} m of "
               f"{main.planned_distance:.3f} m ({100 * main.distance_ratio:.1f}%, needs "
               f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),

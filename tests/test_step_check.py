@@ -90,3 +90,15 @@ def test_a_real_plan_same_summary_in_both_engines(small_plan):
         assert x > 1e-6 and abs(x - y) <= 0.02 * x, key          # "a few percent": in fact ~1e-12
     assert sa["joint_error_rad"]["worst_step"] == sb["joint_error_rad"]["worst_step"]
     json.dumps(b.to_dict(), allow_nan=False)
+
+
+def test_verify_names_a_finer_step_only_when_the_steps_miss_and_the_plan_step_is_known():
+    from types import SimpleNamespace
+
+    from sim_playback.replay import _finer_step_hint
+
+    coarse = SimpleNamespace(median=1.3e-3, p90=3.0e-2)
+    report = {"settings": {"hm": 0.02, "nodes": 60}}
+    assert "--hm 0.0135 --nodes 89" in _finer_step_hint(coarse, report)
+    assert _finer_step_hint(SimpleNamespace(median=1e-5, p90=1e-4), report) == ""
+    assert _finer_step_hint(coarse, None) == "" and _finer_step_hint(coarse, {"settings": {}}) == ""
