@@ -145,7 +145,19 @@ def _replay_lines(rep, title: str) -> list[str]:
             f"  joint tracking error max {rep.max_joint_error:.3f} rad; largest torque {s['max_torque_Nm']:.3g} N m",
             "  other geoms on ground " + (", ".join(f"{b} (t = {t:.2f} s)" for b, t in rep.touched)
                                           if rep.touched else "none"),
-            "  fell                " + (f"yes, at t = {rep.fell_at:.3f} s ({rep.fell_reason})" if rep.fell else "no")]
+            "  fell                " + (f"yes, at t = {rep.fell_at:.3f} s ({rep.fell_reason})" if rep.fell else "no")] + \
+        _contact_lines(rep)
+
+
+def _contact_lines(rep) -> list[str]:
+    """Where the replay's contacts part from the plan's (sim_playback.contact_match)."""
+    a = rep.contact_agreement
+    if not np.isfinite(a):
+        return []
+    firsts = rep.first_mismatches()
+    upto = " until the fall" if rep.fell else ""
+    return [f"  contacts            loaded as planned {100 * a:.0f}% of the time{upto}"
+            + ("; first " + "; ".join(m.describe() for m in firsts) if firsts else "; no lasting mismatch")]
 
 
 def format_verify(v, note: str = "") -> str:
@@ -171,7 +183,9 @@ def format_verify(v, note: str = "") -> str:
             extra = f", push impulse {float(np.linalg.norm(r.push_impulse)):.3g} N s" if p.perturbation.push_bw else ""
             lines.append(f"  {p.perturbation.name:<18} {100 * r.distance_ratio:6.1f}% of the distance, "
                          + (f"fell at {r.fell_at:.3f} s" if r.fell else "no fall")
-                         + f", max joint error {r.max_joint_error:.3f} rad{extra}")
+                         + f", max joint error {r.max_joint_error:.3f} rad{extra}"
+                         + (f", contacts as planned {100 * r.contact_agreement:.0f}%"
+                            if np.isfinite(r.contact_agreement) else ""))
     lines.append("checks:")
     width = max(10, *(len(c.name) for c in v.checks))
     for c in v.checks:

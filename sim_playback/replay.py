@@ -38,6 +38,7 @@ from planner.gains import Gains
 from planner.trajectory import Trajectory
 from sim_playback.control import FeedbackLaw, JointPD, resolve_control, stable_dt
 from sim_playback.errors import PhysicsEngineMissing, ReplayModelError
+from sim_playback.contact_match import agreement, mismatches, planned_at
 from sim_playback.terrain_geoms import add_ground
 from urdf_io import urdf_string
 from urdf_io.morphology import Morphology
@@ -156,6 +157,19 @@ class ReplayReport:
     fell_reason: str
     wall_s: float
     push_impulse: np.ndarray = field(default_factory=lambda: np.zeros(3))   # (3,) N s applied by the push
+    # sim_playback.contact_match: lasting disagreements of the contacts' loads with the plan's, in time
+    # order up to the fall, and the share of the time plan and replay agree on which contacts are loaded
+    contact_mismatches: tuple = ()
+    contact_agreement: float = float("nan")
+
+    def first_mismatches(self) -> tuple:
+        """The first contact mismatch of each kind (missing, unplanned), in time order."""
+        seen, out = set(), []
+        for m in self.contact_mismatches:
+            if m.kind not in seen:
+                seen.add(m.kind)
+                out.append(m)
+        return tuple(out)
 
     @property
     def base_error(self) -> np.ndarray:
@@ -204,6 +218,8 @@ class ReplayReport:
             "base_error_over_time": [[float(t), float(e)] for t, e in self.base_error_samples()], "max_joint_error_rad": self.max_joint_error,
             "touched_other": [b for b, _ in self.touched], "fell": self.fell, "fell_at_s": self.fell_at,
             "fell_reason": self.fell_reason, "verifies": self.verifies,
+            "contact_agreement": self.contact_agreement,
+            "contact_mismatches": [m.to_dict() for m in self.contact_mismatches],
         }
 
 
@@ -501,6 +517,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     ts_a = np.array(ts)
     plan_base = np.array([np.interp(ts_a, traj.t, traj.base_pos[:, i]) for i in range(3)]).T
     base_a = np.array(base)
+    found, agree = _contact_match(traj, ts_a, np.array(cfrc), np.array(cpos), fell_at)
     return ReplayReport(
         control=ctl.name, settings=settings, kp=kp, kd=kd, control_detail=ctl.describe(), t=ts_a, base_pos=base_a,
         base_pos_plan=plan_base, body_pos=np.array(bodies), contact_pos=np.array(cpos),
@@ -508,7 +525,26 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         planned_distance=float(traj.base_pos[-1, 0] - traj.base_pos[0, 0]),
         distance=float(base_a[-1, 0] - base_a[0, 0]),
         touched=tuple(sorted(touched.items(), key=lambda kv: kv[1])), fell=fell_at is not None, fell_at=fell_at,
-        fell_reason=fell_reason, wall_s=time.perf_counter() - t_wall)
+        fell_reason=fell_reason, wall_s=time.perf_counter() - t_wall, contact_mismatches=found,
+        contact_agreement=agree)
+
+
+def _contact_match(traj: Trajectory, t: np.ndarray, force: np.ndarray, pos: np.ndarray, until: float | None):
+    """(mismatches, agreement) of a replay's contact forces ``force`` (M, nc, 3) N at positions ``pos``
+    with the plan's (sim_playback.contact_match), normal forces along the terrain's normal, in body weights."""
+    from planner.loads import normal_forces
+    from planner.terrain import split_forces
+
+    nc = len(traj.contact_names)
+    if not nc or len(t) < 2 or not traj.mass > 0:
+        return (), float("nan")
+    mg = traj.mass * GRAVITY
+    fn_sim = force[:, :, 2] if traj.terrain_model().is_flat else split_forces(traj.terrain_model(), traj.mode,
+                                                                               force, pos)[0]
+    fn_plan = planned_at(t, traj.t, normal_forces(traj) / mg)
+    keep = t <= until if until is not None else np.ones(len(t), dtype=bool)
+    return (mismatches(t, fn_sim / mg, fn_plan, traj.contact_names, until=until),
+            agreement(fn_sim[keep] / mg, fn_plan[keep]))
 
 
 LOCAL_STEPS = 5            # each local replay lasts this many of the plan's own steps

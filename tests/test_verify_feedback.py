@@ -333,3 +333,18 @@ def test_the_law_measures_the_plan_state_by_name(name, mode):
     kp, kd = a.kp, a.kd
     b = replay(traj, morph, ReplaySettings(), length=0.5, gains=pd_gains(traj, kp, kd))
     assert np.abs(a.body_pos - b.body_pos).max() < 1e-12 and np.abs(a.torque - b.torque).max() < 1e-9
+
+
+def test_a_replay_names_where_its_contacts_part_from_the_plan(case):
+    """Planned torques at 30%: the contacts' loads part from the plan's (and never after a fall)."""
+    traj, morph, L, _ = case
+    good = replay(traj, morph, ReplaySettings(), length=L)
+    weak = replay(traj, morph, ReplaySettings(torque_scale=0.3), length=L)
+    assert weak.contact_mismatches            # a weak leg leaves a foot down, or never lands it
+    assert weak.contact_agreement < good.contact_agreement - 0.02
+    assert not good.contact_mismatches or good.contact_mismatches[0].t > weak.contact_mismatches[0].t
+    if weak.fell:
+        assert all(m.t <= weak.fell_at for m in weak.contact_mismatches)
+    s = weak.summary()
+    assert s["contact_mismatches"][0]["contact"] in traj.contact_names and 0 <= s["contact_agreement"] <= 1
+    json.dumps(s)
