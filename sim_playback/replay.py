@@ -6,8 +6,8 @@ link gets base joints that match the plan's coordinates exactly (sagittal: slide
 Joints the sagittal plan held still are welded at their value. Each contact point gets a small sphere
 centred on it and the ground plane sits one sphere radius below z = 0, so a resting contact point is at
 z = 0 as in the plan (on a terrain, its boxes or height field sit one radius below its surface:
-``sim_playback.terrain_geoms``), less ``contact_preload`` if any (a soft contact pushes only as it
-penetrates: with a preload the plan's feet at height 0 start pressed). Every other segment (body origin to child joint, body to contact point, stopped
+``sim_playback.terrain_geoms``); a replay starts with the contacts its first step loads pressed
+``start_press`` (0.04 mm) into it, as a loaded foot settles. Every other segment (body origin to child joint, body to contact point, stopped
 short of the sphere) is a capsule that collides with the ground only: it is there to notice when
 anything but a contact point touches the ground.
 
@@ -116,10 +116,13 @@ class ReplaySettings:
     mu: float = 5.0                    # ground friction coefficient
     sphere_radius: float = 0.01        # contact sphere radius / L
     contact_timeconst: float = 0.002   # s, MuJoCo solref time constant of every contact
-    # m: how far a contact sphere resting at the plan's height 0 sinks into the ground. MuJoCo's soft
-    # contact pushes only on a sphere that penetrates (under a load it settles about g tc^2 deep, tc the
-    # time constant: 0.04 mm at 2 ms); measured in bench/NOTES.md (tenth session)
-    contact_preload: float = 0.0
+    # m: each replay (and local replay) starts with the contacts its first step loads pressed this deep
+    # into the ground, by the least change of the joint angles that keeps the other contacts' heights.
+    # MuJoCo's soft contact pushes only on a sphere that penetrates (under a load it settles about
+    # g tc^2 deep, tc the time constant: 0.04 mm at 2 ms); at the plan's height 0 the loaded feet
+    # carried nothing for the first milliseconds and their stance torques swung them off the ground
+    # (the Canine's sprint: hind feet planned at 0.53 bw each, 12 mm up by 20 ms). 0: no press
+    start_press: float = 4e-5
     fall_height: float = 0.5           # fell when |base z - planned z| > fall_height L ...
     fall_angle: float = 0.8            # ... or the base orientation is off the plan's by > this (rad)
     sample_rate: float = 200.0         # Hz, rate of the recorded time series
@@ -307,8 +310,7 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
     r = settings.sphere_radius * length
     fric = [settings.mu * pert.friction_scale, 0.005, 0.0001]
     solref = [settings.contact_timeconst, 1.0]
-    # the ground's surface sits a sphere radius below the plan's, less the preload
-    ground = add_ground(spec, mujoco, traj.terrain_model(), r - settings.contact_preload, fric, solref)   # the plan's terrain
+    ground = add_ground(spec, mujoco, traj.terrain_model(), r, fric, solref)   # the plan's terrain
     contact_points: dict[str, list[np.ndarray]] = {}
     for c in morph.contacts:
         contact_points.setdefault(c.body, []).append(np.asarray(c.point, dtype=float))
@@ -420,6 +422,38 @@ def _angle_between(qa: np.ndarray, qb: np.ndarray) -> float:
     return 2.0 * math.acos(min(1.0, abs(float(np.dot(qa, qb)))))
 
 
+PRESS_LOADED_BW = 0.05     # a contact the step loads with at least this (body weights) is pressed
+
+
+def press_loaded_contacts(mujoco, model, data, mm: _Model, traj: Trajectory, k: int, depth: float) -> None:
+    """Move the active joints of ``data`` (at the plan's node ``k``) by the least change that sinks every
+    contact step ``k`` loads (>= PRESS_LOADED_BW, along the terrain's normal) ``depth`` m into the ground
+    and keeps the other contacts where they are (to first order); then ``mj_forward``. The base is not
+    moved, so the plan's base state is exact."""
+    from planner.loads import normal_forces
+
+    if depth <= 0 or not len(traj.contact_names) or k >= traj.n_intervals:
+        return
+    loaded = normal_forces(traj)[k] / (traj.mass * GRAVITY) >= PRESS_LOADED_BW
+    if not loaded.any():
+        return
+    cols = [c for c in range(traj.n_base, len(traj.q_names)) if mm.dof_idx[c] >= 0]
+    if not cols:
+        return
+    terrain = traj.terrain_model()
+    P = data.geom_xpos[mm.sphere_ids]
+    normals = np.tile([0.0, 0.0, 1.0], (len(P), 1)) if terrain.is_flat else \
+        np.stack(terrain.frame(P[:, 0], P[:, 1], traj.mode)[0], axis=-1)
+    jac = np.zeros((3, model.nv))
+    A = np.zeros((len(P), len(cols)))
+    for i, g in enumerate(mm.sphere_ids):
+        mujoco.mj_jac(model, data, jac, None, P[i], int(model.geom_bodyid[g]))
+        A[i] = normals[i] @ jac[:, mm.dof_idx[cols]]
+    dq = np.linalg.lstsq(A, np.where(loaded, -depth, 0.0), rcond=None)[0]
+    data.qpos[mm.qpos_idx[cols]] += dq
+    mujoco.mj_forward(model, data)
+
+
 def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
            length: float | None = None, gains: Gains | None = None) -> ReplayReport:
     """Simulate ``traj`` in MuJoCo for its duration under ``settings`` (control, model error), with the
@@ -440,6 +474,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     if err0 > 1e-6 * max(1.0, L):
         raise ReplayModelError(f"MuJoCo body origins differ from the plan's by {err0:.3g} m at t = 0: "
                                "the trajectory does not belong to this character")
+    press_loaded_contacts(mujoco, model, data, mm, traj, 0, settings.start_press)
     nb, nj = traj.n_base, len(traj.tau_names)
     ctl = make_law(traj, mm, settings, L, gains)
     jcols, jq_adr, jv_adr = ctl.jcols, ctl.jq_adr, ctl.jv_adr
@@ -615,6 +650,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         data.qvel[mm.dof_idx[act]] = traj.qd[k][act]
         data.time = t0
         mujoco.mj_forward(model, data)
+        press_loaded_contacts(mujoco, model, data, mm, traj, k, settings.start_press)
         e_joint = 0.0
         for _ in range(n):
             ctl.apply(data)

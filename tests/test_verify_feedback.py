@@ -348,3 +348,36 @@ def test_a_replay_names_where_its_contacts_part_from_the_plan(case):
     s = weak.summary()
     assert s["contact_mismatches"][0]["contact"] in traj.contact_names and 0 <= s["contact_agreement"] <= 1
     json.dumps(s)
+
+
+@pytest.fixture(scope="module")
+def standing(tmp_path_factory):
+    """A Finger Runner plan whose first step carries the body weight (--standing-start), 0.4 m in 40 steps."""
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+
+    morph = load_character("finger_runner")
+    res = plan(morph, PlanSettings(nodes=40, hm=0.01, distance=0.4, standing_start=True),
+               tmp_path_factory.mktemp("standing"), quiet=True)
+    assert res.converged, res.status
+    return res.trajectory, morph
+
+
+def test_a_replay_starts_with_the_first_steps_loads(standing):
+    """The contacts the first step loads carry their load from the first physics step (pressed 0.04 mm
+    into the ground, the base left where the plan has it); without the press MuJoCo's soft contact at
+    zero depth carries nothing at first."""
+    from planner.loads import normal_forces
+
+    traj, morph = standing
+    fn0 = normal_forces(traj)[0] / (traj.mass * 9.81)
+    on, off = fn0 >= 0.3, fn0 <= 0.05
+    assert on.any()
+    first = {}
+    for press in (ReplaySettings.start_press, 0.0):
+        r = replay(traj, morph, ReplaySettings(control="open-loop", sample_rate=4000.0, start_press=press))
+        assert np.abs(r.base_pos[0] - traj.base_pos[0]).max() < 1e-9
+        first[press] = r.contact_force[1, :, 2] / (traj.mass * 9.81)     # after the first 0.5 ms step
+    pressed = first[ReplaySettings.start_press]
+    assert np.all(pressed[on] >= 0.5 * fn0[on]) and np.all(pressed[off] <= 0.05)
+    assert np.all(first[0.0][on] < 0.5 * fn0[on])
