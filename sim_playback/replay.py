@@ -7,9 +7,9 @@ Joints the sagittal plan held still are welded at their value. Each contact poin
 centred on it and the ground plane sits one sphere radius below z = 0, so a resting contact point is at
 z = 0 as in the plan (on a terrain, its boxes or height field sit one radius below its surface:
 ``sim_playback.terrain_geoms``); a replay starts with the contacts its first step loads pressed
-``start_press`` (0.04 mm) into it, as a loaded foot settles. Every other segment (body origin to child joint, body to contact point, stopped
-short of the sphere) is a capsule that collides with the ground only: it is there to notice when
-anything but a contact point touches the ground.
+``start_press`` (0.04 mm) into it, as a loaded foot settles. Every other segment (body origin to
+child joint, body to contact point, stopped short of the sphere) is a capsule that collides with the
+ground only: it is there to notice when anything but a contact point touches the ground.
 
 Control at every fine step (``dt``), one of ``sim_playback.control.CONTROLS``: ``feedback``, the plan's
 own law from gains.npz (u = sat(u_ref[k] + K[k] (x - x_ref(t))), the default when a law is given);
@@ -36,9 +36,9 @@ import numpy as np
 from planner.dynamics import GRAVITY
 from planner.gains import Gains
 from planner.trajectory import Trajectory
+from sim_playback.contact_match import agreement, mismatches, planned_at
 from sim_playback.control import FeedbackLaw, JointPD, resolve_control, stable_dt
 from sim_playback.errors import PhysicsEngineMissing, ReplayModelError
-from sim_playback.contact_match import agreement, mismatches, planned_at
 from sim_playback.terrain_geoms import add_ground
 from urdf_io import urdf_string
 from urdf_io.morphology import Morphology
