@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from planner.dynamics import Dynamics, base_position, base_rotation, get_dynamics, quat_wxyz
-from planner.errors import ImpossibleTaskError, WarmStartError
+from planner.errors import ImpossibleTaskError, PlannerError, WarmStartError
 from planner.gains import Gains
 from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
@@ -417,8 +417,6 @@ def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet
     tighten stage against 389 coarse + 780 fine; bench/NOTES.md, ninth session). None when the
     sagittal model cannot take the task (e.g. legs that swing only sideways): the 3d solve then starts
     from its own seed."""
-    from planner.errors import PlannerError
-
     left = None if deadline is None else max(1.0, deadline - time.monotonic())
     _log("  sagittal stage: the plan in the sagittal plane first, the 3d solve then starts from it", quiet)
     try:

@@ -425,17 +425,19 @@ def _angle_between(qa: np.ndarray, qb: np.ndarray) -> float:
 PRESS_LOADED_BW = 0.05     # a contact the step loads with at least this (body weights) is pressed
 
 
-def press_loaded_contacts(mujoco, model, data, mm: _Model, traj: Trajectory, k: int, depth: float) -> None:
-    """Move the active joints of ``data`` (at the plan's node ``k``) by the least change that sinks every
-    contact step ``k`` loads (>= PRESS_LOADED_BW, along the terrain's normal) ``depth`` m into the ground
-    and keeps the other contacts where they are (to first order); then ``mj_forward``. The base is not
-    moved, so the plan's base state is exact."""
+def _normal_bw(traj: Trajectory) -> np.ndarray:
+    """(N, nc) each step's planned normal force along the terrain's normal, body weights."""
     from planner.loads import normal_forces
 
-    if depth <= 0 or not len(traj.contact_names) or k >= traj.n_intervals:
-        return
-    loaded = normal_forces(traj)[k] / (traj.mass * GRAVITY) >= PRESS_LOADED_BW
-    if not loaded.any():
+    return normal_forces(traj) / (traj.mass * GRAVITY)
+
+
+def press_loaded_contacts(mujoco, model, data, mm: _Model, traj: Trajectory, loaded: np.ndarray, depth: float) -> None:
+    """Move the active joints of ``data`` by the least change that sinks every contact marked in
+    ``loaded`` (nc,) ``depth`` m into the ground along the terrain's normal and keeps the other contacts
+    where they are (to first order); then ``mj_forward``. The base is not moved, so the plan's base
+    state is exact."""
+    if depth <= 0 or not loaded.any():
         return
     cols = [c for c in range(traj.n_base, len(traj.q_names)) if mm.dof_idx[c] >= 0]
     if not cols:
@@ -474,7 +476,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     if err0 > 1e-6 * max(1.0, L):
         raise ReplayModelError(f"MuJoCo body origins differ from the plan's by {err0:.3g} m at t = 0: "
                                "the trajectory does not belong to this character")
-    press_loaded_contacts(mujoco, model, data, mm, traj, 0, settings.start_press)
+    fn_plan = _normal_bw(traj) if len(traj.contact_names) else np.zeros((traj.n_intervals, 0))
+    press_loaded_contacts(mujoco, model, data, mm, traj, fn_plan[0] >= PRESS_LOADED_BW, settings.start_press)
     nb, nj = traj.n_base, len(traj.tau_names)
     ctl = make_law(traj, mm, settings, L, gains)
     jcols, jq_adr, jv_adr = ctl.jcols, ctl.jq_adr, ctl.jv_adr
@@ -552,7 +555,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     ts_a = np.array(ts)
     plan_base = np.array([np.interp(ts_a, traj.t, traj.base_pos[:, i]) for i in range(3)]).T
     base_a = np.array(base)
-    found, agree = _contact_match(traj, ts_a, np.array(cfrc), np.array(cpos), fell_at)
+    found, agree = _contact_match(traj, fn_plan, ts_a, np.array(cfrc), np.array(cpos), fell_at)
     return ReplayReport(
         control=ctl.name, settings=settings, kp=kp, kd=kd, control_detail=ctl.describe(), t=ts_a, base_pos=base_a,
         base_pos_plan=plan_base, body_pos=np.array(bodies), contact_pos=np.array(cpos),
@@ -564,22 +567,19 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         contact_agreement=agree)
 
 
-def _contact_match(traj: Trajectory, t: np.ndarray, force: np.ndarray, pos: np.ndarray, until: float | None):
+def _contact_match(traj: Trajectory, fn_plan: np.ndarray, t: np.ndarray, force: np.ndarray, pos: np.ndarray,
+                   until: float | None):
     """(mismatches, agreement) of a replay's contact forces ``force`` (M, nc, 3) N at positions ``pos``
-    with the plan's (sim_playback.contact_match), normal forces along the terrain's normal, in body weights."""
-    from planner.loads import normal_forces
+    with the plan's normal forces ``fn_plan`` (N, nc) body weights (sim_playback.contact_match), both
+    along the terrain's normal."""
     from planner.terrain import split_forces
 
-    nc = len(traj.contact_names)
-    if not nc or len(t) < 2 or not traj.mass > 0:
+    if not len(traj.contact_names) or len(t) < 2:
         return (), float("nan")
-    mg = traj.mass * GRAVITY
-    fn_sim = force[:, :, 2] if traj.terrain_model().is_flat else split_forces(traj.terrain_model(), traj.mode,
-                                                                               force, pos)[0]
-    fn_plan = planned_at(t, traj.t, normal_forces(traj) / mg)
+    fn_sim = split_forces(traj.terrain_model(), traj.mode, force, pos)[0] / (traj.mass * GRAVITY)
+    fn_at = planned_at(t, traj.t, fn_plan)
     keep = t <= until if until is not None else np.ones(len(t), dtype=bool)
-    return (mismatches(t, fn_sim / mg, fn_plan, traj.contact_names, until=until),
-            agreement(fn_sim[keep] / mg, fn_plan[keep]))
+    return (mismatches(t, fn_sim, fn_at, traj.contact_names, until=until), agreement(fn_sim[keep], fn_at[keep]))
 
 
 LOCAL_STEPS = 5            # each local replay lasts this many of the plan's own steps
@@ -640,6 +640,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
     if horizon is None:
         horizon = min(LOCAL_STEPS * float(np.median(np.diff(traj.t))), 0.5 * float(traj.t[-1]))
     n = max(1, int(round(horizon / settings.dt)))
+    loaded = (_normal_bw(traj) if len(traj.contact_names) else np.zeros((traj.n_intervals, 0))) >= PRESS_LOADED_BW
     rows = []
     for k in range(0, traj.n_intervals, max(1, every)):
         t0 = float(traj.t[k])
@@ -650,7 +651,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         data.qvel[mm.dof_idx[act]] = traj.qd[k][act]
         data.time = t0
         mujoco.mj_forward(model, data)
-        press_loaded_contacts(mujoco, model, data, mm, traj, k, settings.start_press)
+        press_loaded_contacts(mujoco, model, data, mm, traj, loaded[k], settings.start_press)
         e_joint = 0.0
         for _ in range(n):
             ctl.apply(data)
