@@ -7,7 +7,8 @@ contact spheres, limb capsules, ground and base joints as a replay: sagittal pla
 of their plan, a free 3-D base is the ``plane="3d"`` model), with each servo's gear armature, friction
 and damping set on its joint by ``set_drive``.
 
-It starts in the plan's initial state (``from_plan``) or standing still in the character's initial pose
+It starts in the plan's initial state (``from_plan``; the contacts the plan's first step loads pressed
+``start_press`` m into the ground, as a replay starts) or standing still in the character's initial pose
 (``standing``), records the robot at ``sample_rate`` (base, bodies, contacts and their forces, for the
 summary and the animation) and notices a fall, judged without a plan: the base more than
 ``fall_height`` L below its starting height (L the starting base height above the lowest contact), its
@@ -22,7 +23,8 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
-from sim_playback.replay import ReplaySettings, _angle_between, _mujoco, build_model
+from sim_playback.replay import (PRESS_LOADED_BW, ReplaySettings, _angle_between, _mujoco, _normal_bw, build_model,
+                                 press_loaded_contacts)
 from urdf_io.morphology import Morphology
 
 FALL_CHECK_S = 0.002       # s between fall checks (and checks for limbs on the ground)
@@ -112,7 +114,8 @@ class ServoPlant:
     docstring). ``traj`` gives the model's coordinates, welded joints and starting state."""
 
     def __init__(self, morph: Morphology, traj: Trajectory, *, mu: float | None = None, dt: float = 5e-4,
-                 sample_rate: float = 100.0, fall_height: float = 0.5, fall_angle: float = 0.8, start_node: int = 0):
+                 sample_rate: float = 100.0, fall_height: float = 0.5, fall_angle: float = 0.8, start_node: int = 0,
+                 start_press: float = ReplaySettings.start_press):
         mujoco = self._mj = _mujoco()
         self.morph, self.traj = morph, traj
         self.mu = float(morph.planning.mu if mu is None else mu)
@@ -128,6 +131,10 @@ class ServoPlant:
         self.data.qpos[self.mm.qpos_idx[act]] = q0[act]
         self.data.qvel[self.mm.dof_idx[act]] = traj.qd[start_node][act]
         mujoco.mj_forward(self.model, self.data)
+        if len(traj.contact_names) and start_node < traj.n_intervals:
+            # as a replay does: the contacts the first step loads start pressed into the ground
+            loaded = _normal_bw(traj)[start_node] >= PRESS_LOADED_BW
+            press_loaded_contacts(mujoco, self.model, self.data, self.mm, traj, loaded, start_press)
         nb = traj.n_base
         cols = [nb + i for i, a in enumerate(traj.joint_active) if a]
         self.joint_names = tuple(traj.q_names[c] for c in cols)
