@@ -11,6 +11,7 @@ Reports the fraction that converge and verify (MuJoCo replay), and the failures 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import tempfile
 import time
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import write
+from bench.common import RESULTS, write
 from planner.errors import PlannerInputError
 from planner.plan import plan
 from planner.settings import PlanSettings
@@ -80,16 +81,24 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
         land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
-        standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end) -> list[dict]:
+        standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
+        done: dict[str, dict] | None = None, on_row=None) -> list[dict]:
+    """Plan (and verify) ``count`` random creatures; rows of ``done`` (by creature name, from an earlier run
+    of the same settings) are kept instead of planned again, and ``on_row(rows)`` is called after each new
+    row, so an interrupted sweep loses at most the creature it was planning."""
     rng = np.random.default_rng(seed)
     rows = []
+    done = done or {}
     try:
         import sim_playback.replay  # noqa: F401  (needs the sim extra)
     except Exception:
         verify = False
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(count):
-            m0, info = random_creature(rng, i)
+            m0, info = random_creature(rng, i)          # always drawn: the random stream stays in step
+            if m0.name in done:
+                rows.append(done[m0.name])
+                continue
             folder = Path(tmp) / m0.name
             toml = write_character(m0, folder, m0.name)
             m = load_character(toml)
@@ -120,6 +129,8 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
                   f"{'converged' if row['converged'] else 'FAILED ' + row.get('cause', '')} "
                   f"({row['solve_s']:.1f} s){'' if 'verified' not in row else ', verified' if row['verified'] else ', NOT verified: ' + row.get('verify_cause', '')}",
                   flush=True)
+            if on_row is not None:
+                on_row(rows)
     return rows
 
 
@@ -168,11 +179,25 @@ def main(argv=None):
     land.add_argument("--no-landed-end", dest="landed_end", action="store_false")
     ap.add_argument("--plane", choices=("sagittal", "3d"), default=PlanSettings.mode, help="as gaitforge plan --plane")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
     rate = a.max_loading_rate or None
+    done = {}
+    path = RESULTS / f"{a.name}.json"
+    if a.resume and path.exists():
+        done = {r["creature"]: r for r in json.loads(path.read_text())}
+        print(f"resuming {a.name}: {len(done)} creatures kept", flush=True)
     rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=not a.slide,
                land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate, mode=a.plane,
-               standing_start=a.standing_start, landed_end=a.landed_end)
+               standing_start=a.standing_start, landed_end=a.landed_end, done=done,
+               on_row=lambda rows: _write(a, rate, rows))
+    print(_write(a, rate, rows))
+    return rows
+
+
+def _write(a, rate, rows: list[dict]) -> str:
+    """Write bench/results/NAME.md and .json for the rows so far; the Markdown."""
     conv = sum(r["converged"] for r in rows)
     ver = [r for r in rows if "verified" in r]
     causes = Counter(r.get("cause", "") for r in rows if not r["converged"])
@@ -190,9 +215,9 @@ def main(argv=None):
                      ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
                      ", landed end" if a.landed_end else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
-    print(write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}",
-                rows, COLUMNS, notes))
-    return rows
+    partial = f" (partial: {len(rows)} of {a.count})" if len(rows) < a.count else ""
+    return write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}"
+                 f"{partial}", rows, COLUMNS, notes)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,36 @@
+"""The random-creature sweep (bench/sweep.py) resumes: creatures already in its results are kept, not re-planned."""
+from __future__ import annotations
+
+import json
+
+import bench.common
+import bench.sweep as sweep
+
+
+def _row(name, converged=True, verified=False):
+    row = {"creature": name, "legs": 2, "segments": 2, "mass_kg": 1.0, "leg_m": 0.3, "distance_m": 1.0,
+           "converged": converged, "iterations": 10, "solve_s": 1.0}
+    row.update({"verified": verified, "verify_cause": "" if verified else "distance"} if converged
+               else {"cause": "residual: max_stick_slip"})
+    return row
+
+
+def test_sweep_resume_keeps_done_creatures_in_the_random_stream_order(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep, "RESULTS", tmp_path)
+    monkeypatch.setattr(bench.common, "RESULTS", tmp_path)
+    done = [_row("creature01", verified=True), _row("creature00", converged=False)]
+    (tmp_path / "resumed.json").write_text(json.dumps(done))
+    rows = sweep.main(["--count", "2", "--resume", "--name", "resumed"])
+    # creature00 and 01 are drawn in order and both kept: nothing is planned again
+    assert [r["creature"] for r in rows] == ["creature00", "creature01"]
+    assert rows[0]["converged"] is False and rows[1]["verified"] is True
+    md = (tmp_path / "resumed.md").read_text()
+    assert "Converged: 1/2" in md and "Verified in MuJoCo under each plan's feedback law (of the converged): 1/1" in md
+    assert "partial" not in md
+    assert json.loads((tmp_path / "resumed.json").read_text()) == rows
+
+
+def test_sweep_run_calls_back_only_for_new_rows():
+    calls = []
+    rows = sweep.run(count=1, verify=False, done={"creature00": _row("creature00")}, on_row=calls.append)
+    assert rows == [_row("creature00")] and calls == []
