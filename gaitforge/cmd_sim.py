@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -42,6 +43,10 @@ def register(sub) -> None:
     p.add_argument("--kd", type=float, help="PD damping relative to m g L sqrt(L/g), per rad/s (default 0.2)")
     p.add_argument("--dt", type=float, help="physics time step, s (default 0.0005; shortened where the control "
                    "needs it)")
+    p.add_argument("--mu", type=float, help="the simulated ground's friction coefficient (default: the plan's); the "
+                   "residuals keep the plan's")
+    p.add_argument("--contact-timeconst", type=float, help="the simulated contacts' time constant, s (MuJoCo solref; "
+                   "default 0.002): how soft the ground and feet are")
     p.add_argument("--control", choices=CONTROLS, help="the checked replay's control: the plan's feedback law "
                    "(default when there are gains), joint PD (default without), or planned torques only")
     p.add_argument("--gains", type=Path, help="feedback law file (default DIR/gains.npz when present)")
@@ -137,7 +142,9 @@ def run_plot(args) -> int:
 
 def _replay_lines(rep, title: str) -> list[str]:
     s = rep.summary()
-    return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}):",
+    soft = rep.settings.contact_timeconst
+    ground = f", contact time constant {soft * 1e3:g} ms" if soft != type(rep.settings).contact_timeconst else ""
+    return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}{ground}):",
             f"  distance            {rep.distance:8.3f} m of {rep.planned_distance:.3f} m planned "
             f"({100 * rep.distance_ratio:.1f}%)",
             f"  base position error max {s['max_base_error_m']:.3f} m; over time "
@@ -209,11 +216,12 @@ def run_verify(args) -> int:
     morph = _morph(args, traj, report)
     _, mu = plan_settings(traj, report, morph)
     s = ReplaySettings(mu=mu)
-    for name in ("kp", "kd", "dt"):
+    for name in ("kp", "kd", "dt", "mu", "contact_timeconst"):
         v = getattr(args, name)
         if v is not None:
-            if not v > 0:
-                print(f"gaitforge verify: error: --{name} {v!r}: must be positive", file=sys.stderr)
+            if not (v > 0 and math.isfinite(v)):
+                print(f"gaitforge verify: error: --{name.replace('_', '-')} {v!r}: must be a positive number",
+                      file=sys.stderr)
                 return exitcodes.BAD_INPUT
             s = replace(s, **{name: v})
     if args.json and not args.json.parent.is_dir():

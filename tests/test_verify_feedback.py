@@ -381,3 +381,15 @@ def test_a_replay_starts_with_the_first_steps_loads(standing):
     pressed = first[ReplaySettings.start_press]
     assert np.all(pressed[on] >= 0.5 * fn0[on]) and np.all(pressed[off] <= 0.05)
     assert np.all(first[0.0][on] < 0.5 * fn0[on])
+
+
+def test_cli_verify_in_another_physics_setup(gains_dir, capsys):
+    """--mu and --contact-timeconst replay the plan on other ground; bad values are refused in one line."""
+    assert cli.main(["verify", str(gains_dir), "--control", "open-loop", "--mu", "0.3",
+                     "--contact-timeconst", "0.004"]) in (exitcodes.OK, exitcodes.VERIFY_FAILED)
+    out = capsys.readouterr().out
+    assert "mu 0.3, contact time constant 4 ms" in out and "mu 5" not in out
+    for flag, v in (("--mu", "0"), ("--contact-timeconst", "-1"), ("--mu", "nan")):
+        assert cli.main(["verify", str(gains_dir), flag, v]) == exitcodes.BAD_INPUT
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and flag in err and "positive" in err, err
