@@ -86,6 +86,9 @@ def register(sub) -> None:
     p.add_argument("--no-sagittal-seed", dest="sagittal_seed", action="store_false",
                    help="3d: start from the gait seed, not from the plan in the sagittal plane (the default for "
                         "a reach or cycle without --heading, --to or --turn-rate)")
+    p.add_argument("--friction-needs-contact", action="store_true",
+                   help="the relaxed complementarity bounds height x (normal + friction force), not height x normal "
+                        "force: a foot eps/F above the ground cannot lean on mu times its load sideways")
     p.add_argument("--load-share", type=float, metavar="S",
                    help="every contact carries, averaged over the plan (a cycle's period), at least S of an equal split of "
                         f"the body weight (0 to 1; default: the character's [planning] load_share, else "
@@ -143,6 +146,7 @@ def settings_from_args(m, args) -> PlanSettings:
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
         load_share=args.load_share if args.load_share is not None else d.load_share,
+        friction_needs_contact=getattr(args, "friction_needs_contact", PlanSettings.friction_needs_contact),
         sagittal_seed=getattr(args, "sagittal_seed", PlanSettings.sagittal_seed),
         **contact_rules(args, d),
         effort_fraction=args.effort_fraction, energy_stage=args.energy,

@@ -104,10 +104,14 @@ def contact_rows(x: IntervalSymbols) -> list[Row]:
         return []
     gap = x.settings.terrain.gap       # height above the terrain (flat: z)
     z = gap(x.dyn.contact_pos(x.qk1)).T
-    rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * x.fn - x.eps, -np.inf, 0.0)]
+    # the force the relaxation lets a contact carry above the ground: its normal force, and with
+    # ``friction_needs_contact`` its friction too (sum_d beta_d >= |F_t|), so a hovering foot cannot lean
+    # on mu times its normal force
+    f = x.fn + ca.sum1(x.beta).T if x.settings.friction_needs_contact else x.fn
+    rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
     if x.settings.contact_at_start:
         z0 = gap(x.dyn.contact_pos(x.qk)).T
-        rows.append(("complementarity", z0 * x.fn - x.eps, -np.inf, 0.0))
+        rows.append(("complementarity", z0 * f - x.eps, -np.inf, 0.0))
     for st in x.stages():
         if 0.0 < st.c < 1.0:
             zs = gap(x.dyn.contact_pos(st.q)).T

@@ -15,7 +15,7 @@ stage states). So x_k = (q_k, v_k, eps_k) with eps copied along the stages (eps_
 u_k = everything else of interval k, and the end node in the interval's other rows (contact heights,
 complementarity, slip) is replaced by its explicit expression. Bounds map one to one. A cycle's
 periodicity couples the first and last stages, which this form cannot hold: cycles are refused here
-(``--solver auto`` gives them to IPOPT).
+(``PlanSettings.validate`` names IPOPT for them).
 """
 from __future__ import annotations
 

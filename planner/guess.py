@@ -136,8 +136,9 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     out["gamma"] = np.clip(np.max(-along, axis=2), 0.0, None)
     cone = s.mu * out["fn"] - out["beta"].sum(axis=2)
     slide = out["gamma"][:, :, None] + along
-    worst = max(float(np.max(np.maximum(z, 0) * out["fn"])), float(np.max(cone * out["gamma"])),
-                float(np.max(np.maximum(z0, 0) * out["fn"])) if z0 is not None else 0.0,
+    f = out["fn"] + out["beta"].sum(axis=2) if s.friction_needs_contact else out["fn"]   # as contact_rows
+    worst = max(float(np.max(np.maximum(z, 0) * f)), float(np.max(cone * out["gamma"])),
+                float(np.max(np.maximum(z0, 0) * f)) if z0 is not None else 0.0,
                 float(np.max(out["beta"] * slide)), float(out["eps"][0]),
                 float(np.max(out["fn"] * out["gamma"])) if s.no_slide else 0.0,
                 float(np.max(cone * out["gamma"] + np.sum(out["beta"] * slide, axis=2)))

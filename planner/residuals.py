@@ -40,6 +40,8 @@ class Residuals:
                                       # depend on the robot's size
     sliding_events: int               # loaded contact steps with the force on the cone boundary (Coulomb sliding)
     max_friction_power: float         # W / (m g): F_t . v_t > 0 means friction pushes along the slip
+    max_hover_friction: float = 0.0   # bw m: height x friction force / (m g) at node k+1, what z F_z <= eps
+                                      # does not bound: a foot eps / F_z up leaning on up to mu F_z sideways
 
     def within_tolerance(self) -> dict[str, bool]:
         out = {}
@@ -79,7 +81,7 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
     dyn_def, int_def = step_defects(dyn, get_transcription(integrator), q, qd, tau,
                                     np.transpose(traj.contact_force, (0, 2, 1)), dt, row_scale, length)
     nc = len(traj.contact_names)
-    comp = cone = slide = power = stick_slip = 0.0
+    comp = cone = slide = power = stick_slip = hover = 0.0
     events = 0
     hmin = np.inf
     if nc:
@@ -95,6 +97,7 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
         Fz, Ftv = split_forces(terrain, traj.mode, traj.contact_force, P1)
         comp = float(np.max(np.maximum(z[1:], 0) * np.maximum(Fz, 0)) / mg)
         Ft = np.linalg.norm(Ftv, axis=2) if not terrain.is_flat else np.linalg.norm(traj.contact_force[:, :, :2], axis=2)
+        hover = float(np.max(np.maximum(z[1:], 0) * Ft) / mg)
         cone = float(max(0.0, np.max(Ft - mu * Fz)) / mg)
         cone = max(cone, float(max(0.0, -Fz.min())) / mg)
         vel = np.diff(traj.contact_pos, axis=0) / dt[:, None, None]  # N x nc x 3: slip over each step
@@ -133,7 +136,7 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
                                                                          for qq in q)),
                      max_friction_cone_violation=cone, max_limit_violation=max(lim, 0.0),
                      max_slip_inside_cone=slide, max_stick_slip=stick_slip, sliding_events=events,
-                     max_friction_power=power)
+                     max_friction_power=power, max_hover_friction=hover)
 
 
 def _gap(traj: Trajectory, p: np.ndarray) -> np.ndarray:

@@ -55,6 +55,8 @@ class PlanSettings:
     sagittal_seed: bool = True             # 3d reach or cycle in the plane: plan it sagittal first, start from it
     load_share: float = 0.0                # every contact carries, averaged over the plan (a cycle's period),
                                            # at least this share of an equal split of the body weight (0: no rule)
+    friction_needs_contact: bool = False   # the complementarity bounds z (F_z + |F_t|), not z F_z: a foot off the
+                                           # ground by eps / F carries no friction beyond that either
     stage_contact: bool = False            # collocation: complementarity at interior stages as well
     effort_fraction: float = 0.85          # plan within this share of each effort limit: the rest is the
                                            # feedback law's (and a 10% weaker motor's) headroom

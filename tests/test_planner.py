@@ -79,6 +79,22 @@ def test_no_force_in_flight_and_no_slip_while_sticking(reach):
     assert reach.report["residuals"]["max_slip_inside_cone"] <= 1e-3
 
 
+def test_friction_needs_contact_bounds_what_a_hovering_foot_leans_on(runner, reach, tmp_path):
+    """--friction-needs-contact: height x (normal + friction force) <= eps, so no friction off the ground
+    beyond the relaxation's allowance; the report's max_hover_friction measures it on any plan."""
+    r = plan(runner, PlanSettings(nodes=30, distance=1.0, friction_needs_contact=True), tmp_path, quiet=True)
+    assert r.converged, r.report["status"]
+    res, eps = r.report["residuals"], r.report["eps"]
+    assert res["max_hover_friction"] <= eps + 1e-6 and res["max_complementarity"] <= eps + 1e-6
+    tr = r.trajectory
+    z = tr.contact_pos[1:, :, 2]
+    ft = np.abs(tr.contact_force[:, :, 0]) / (tr.mass * 9.81)
+    assert np.isclose(res["max_hover_friction"], float(np.max(np.maximum(z, 0) * ft)), rtol=1e-9, atol=1e-15)
+    # the default rule bounds only the normal force's product: the same figure is reported, not gated
+    assert "max_hover_friction" in reach.report["residuals"]
+    assert "max_hover_friction" not in reach.report["within_tolerance"]
+
+
 def test_residual_checker_catches_corruption(reach, runner):
     tr = reach.trajectory
     dyn = get_dynamics(runner, "sagittal")
