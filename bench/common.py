@@ -34,6 +34,8 @@ def write(name: str, title: str, rows: list[dict], columns: list[str], notes: st
          f"({platform.processor() or platform.machine()}, 2 cores).\n\n" + markdown(rows, columns) + "\n"
     if notes:
         md += "\n" + notes.strip() + "\n"
-    (RESULTS / f"{name}.md").write_text(md)
-    (RESULTS / f"{name}.json").write_text(json.dumps(rows, indent=2, default=str))
+    for path, text in ((RESULTS / f"{name}.md", md), (RESULTS / f"{name}.json", json.dumps(rows, indent=2, default=str))):
+        part = path.with_name(path.name + ".part")     # whole files only: an interrupted sweep resumes from them
+        part.write_text(text)
+        part.replace(path)
     return md
