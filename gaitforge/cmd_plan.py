@@ -7,7 +7,7 @@ from pathlib import Path
 
 from gaitforge import exitcodes
 from planner.errors import PlannerInputError, TerrainError
-from planner.plan import plan
+from planner.plan import REPLAYED_FROUDE, plan
 from planner.settings import PlanSettings
 from planner.step_accuracy import finer_step
 from planner.transcription import TRANSCRIPTIONS
@@ -313,6 +313,11 @@ def run(args) -> int:
         if finer is not None:
             print(f"  the step is too coarse for this body's motion: replan with --hm {finer[0]:g} --nodes {finer[1]} "
                   "(the same horizon; the error falls about as the step to the 4th power or faster)")
+    fr = rep.get("froude")
+    if s.task == "reach" and fr is not None and fr > REPLAYED_FROUDE:
+        print(f"  fast for its size: Froude {fr:.2f} (mean speed^2 / g L); plans from rest above about "
+              f"{REPLAYED_FROUDE:g} have not replayed in MuJoCo under their feedback law, those at 0.6 and below "
+              "have: a lower speed (a shorter --distance or more --nodes) gives a plan physics follows more surely")
     loads = rep.get("loads")
     if loads:
         print(f"  loads: peak normal force {loads['peak_normal_bw']:.2f} body weights, peak loading rate "

@@ -238,6 +238,18 @@ def cost_of_transport(traj: Trajectory) -> float:
     return float((power * dt).sum() / (traj.mass * 9.81 * dist)) if dist > 1e-6 else math.inf
 
 
+# reaches from rest at a higher Froude number have not replayed in MuJoCo under their law, those at 0.6
+# and below have (4 characters, 1-8 m over 150 nodes; bench/NOTES.md, eleventh session)
+REPLAYED_FROUDE = 0.8
+
+
+def froude_number(traj: Trajectory, length: float) -> float:
+    """The plan's mean horizontal speed squared over g L: how fast it moves for its size."""
+    d = np.asarray(traj.base_pos[-1, :2] - traj.base_pos[0, :2], dtype=float)
+    v = float(np.linalg.norm(d)) / float(traj.t[-1]) if traj.t[-1] > 0 else 0.0
+    return v * v / (9.81 * length) if length > 0 else math.inf
+
+
 def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
          warm_start: Trajectory | None = None, quiet: bool = False, _seed_only: bool = False) -> PlanResult:
     """Plan a gait. Writes ``trajectory.npz``, ``report.json`` and ``solver.log`` to ``out_dir``.
@@ -511,6 +523,7 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
         "distance_m": float(traj.base_pos[-1, 0] - traj.base_pos[0, 0]),
         "duration_s": float(traj.t[-1]),
         "cost_of_transport": cost_of_transport(traj),
+        "froude": froude_number(traj, nlp.scales.length),
         "effort_energy": effort_energy(traj),
         "mass_kg": m.total_mass,
     }

@@ -95,6 +95,22 @@ def test_friction_needs_contact_bounds_what_a_hovering_foot_leans_on(runner, rea
     assert "max_hover_friction" not in reach.report["within_tolerance"]
 
 
+def test_report_has_the_froude_number_and_plan_warns_when_fast(reach, tmp_path, capsys):
+    from planner.plan import REPLAYED_FROUDE, froude_number
+
+    tr, rep = reach.trajectory, reach.report
+    L = rep["scales"]["length"]
+    v = (tr.base_pos[-1, 0] - tr.base_pos[0, 0]) / tr.t[-1]
+    assert np.isclose(rep["froude"], v * v / (9.81 * L)) and rep["froude"] == froude_number(tr, L)
+    # 1.2 m in 12 steps of at most 20 ms: over 5 m/s for a 0.5 m runner, Froude > 5
+    code = main(["plan", "finger_runner", "--distance", "1.2", "--nodes", "12", "--max-iter", "1",
+                 "--out", str(tmp_path / "fast"), "--quiet"])
+    assert code in (exitcodes.OK, exitcodes.NOT_CONVERGED)
+    out = capsys.readouterr().out
+    assert "fast for its size: Froude" in out and f"above about {REPLAYED_FROUDE:g}" in out
+    assert rep["froude"] < REPLAYED_FROUDE          # the 1 m reach in 30 steps is slow enough, and it replays
+
+
 def test_residual_checker_catches_corruption(reach, runner):
     tr = reach.trajectory
     dyn = get_dynamics(runner, "sagittal")
