@@ -239,7 +239,7 @@ def cost_of_transport(traj: Trajectory) -> float:
 
 
 # reaches from rest at a higher Froude number have not replayed in MuJoCo under their law, those at 0.6
-# and below have (4 characters, 1-8 m over 150 nodes; bench/NOTES.md, eleventh session)
+# and below have (4 characters, 1-8 m; bench/NOTES.md, eleventh session)
 REPLAYED_FROUDE = 0.8
 
 
