@@ -315,9 +315,9 @@ def run(args) -> int:
                   "(the same horizon; the error falls about as the step to the 4th power or faster)")
     fr = rep.get("froude")
     if s.task == "reach" and fr is not None and fr > REPLAYED_FROUDE:
-        print(f"  fast for its size: Froude {fr:.2f} (mean speed^2 / g L); plans from rest above about "
-              f"{REPLAYED_FROUDE:g} have not replayed in MuJoCo under their feedback law, those at 0.6 and below "
-              "have: a lower speed (a shorter --distance or more --nodes) gives a plan physics follows more surely")
+        print(f"  fast for its size: Froude {fr:.2f} (mean speed^2 / g L); reaches from rest above about "
+              f"{REPLAYED_FROUDE:g} have fallen in MuJoCo under their feedback law, most at 0.6 and below have "
+              "replayed: a lower speed (a shorter --distance or more --nodes) gives a plan physics follows more surely")
     loads = rep.get("loads")
     if loads:
         print(f"  loads: peak normal force {loads['peak_normal_bw']:.2f} body weights, peak loading rate "

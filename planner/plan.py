@@ -238,8 +238,8 @@ def cost_of_transport(traj: Trajectory) -> float:
     return float((power * dt).sum() / (traj.mass * 9.81 * dist)) if dist > 1e-6 else math.inf
 
 
-# reaches from rest at a higher Froude number have not replayed in MuJoCo under their law, those at 0.6
-# and below have (4 characters, 1-8 m; bench/NOTES.md, eleventh session)
+# reaches from rest at a higher Froude number have fallen in MuJoCo under their law (0.9-1.9), most at
+# 0.6 and below have replayed (4 characters, 1-8 m; bench/NOTES.md, eleventh session)
 REPLAYED_FROUDE = 0.8
 
 
