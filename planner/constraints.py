@@ -104,10 +104,7 @@ def contact_rows(x: IntervalSymbols) -> list[Row]:
         return []
     gap = x.settings.terrain.gap       # height above the terrain (flat: z)
     z = gap(x.dyn.contact_pos(x.qk1)).T
-    # the force the relaxation lets a contact carry above the ground: its normal force, and with
-    # ``friction_needs_contact`` its friction too (sum_d beta_d >= |F_t|), so a hovering foot cannot lean
-    # on mu times its normal force
-    f = x.fn + ca.sum1(x.beta).T if x.settings.friction_needs_contact else x.fn
+    f = x.settings.hover_load(x.fn, ca.sum1(x.beta).T)       # sum_d beta_d >= |F_t|
     rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
     if x.settings.contact_at_start:
         z0 = gap(x.dyn.contact_pos(x.qk)).T

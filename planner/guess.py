@@ -136,7 +136,7 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
     out["gamma"] = np.clip(np.max(-along, axis=2), 0.0, None)
     cone = s.mu * out["fn"] - out["beta"].sum(axis=2)
     slide = out["gamma"][:, :, None] + along
-    f = out["fn"] + out["beta"].sum(axis=2) if s.friction_needs_contact else out["fn"]   # as contact_rows
+    f = s.hover_load(out["fn"], out["beta"].sum(axis=2))         # as contact_rows
     worst = max(float(np.max(np.maximum(z, 0) * f)), float(np.max(cone * out["gamma"])),
                 float(np.max(np.maximum(z0, 0) * f)) if z0 is not None else 0.0,
                 float(np.max(out["beta"] * slide)), float(out["eps"][0]),

@@ -98,6 +98,12 @@ class PlanSettings:
                                            # sagittal plans always take the K + 1 = 3 rows
     turn_rate: float = 0.0                 # cycle, 3d: yaw rate, rad/s; the loop ends rotated by turn_rate x T
 
+    def hover_load(self, fn, friction):
+        """The force whose product with a contact's height the relaxed complementarity bounds: the normal
+        force ``fn``, and with ``friction_needs_contact`` the friction ``friction`` (>= |F_t|) as well.
+        Works on CasADi and NumPy arrays alike (the NLP's rows and the seed's check)."""
+        return fn + friction if self.friction_needs_contact else fn
+
     def validate(self) -> "PlanSettings":
         def bad(name, why):
             v = getattr(self, name)

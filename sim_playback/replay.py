@@ -432,6 +432,14 @@ def _normal_bw(traj: Trajectory) -> np.ndarray:
     return normal_forces(traj) / (traj.mass * GRAVITY)
 
 
+def pressed_contacts(traj: Trajectory, fn_bw: np.ndarray | None = None) -> np.ndarray:
+    """(N, nc) bool: the contacts a replay starting at node k presses into the ground (its step k loads
+    them with at least ``PRESS_LOADED_BW``); ``fn_bw`` the steps' normal forces if already computed."""
+    if not len(traj.contact_names):
+        return np.zeros((traj.n_intervals, 0), dtype=bool)
+    return (_normal_bw(traj) if fn_bw is None else fn_bw) >= PRESS_LOADED_BW
+
+
 def press_loaded_contacts(mujoco, model, data, mm: _Model, traj: Trajectory, loaded: np.ndarray, depth: float) -> None:
     """Move the active joints of ``data`` by the least change that sinks every contact marked in
     ``loaded`` (nc,) ``depth`` m into the ground along the terrain's normal and keeps the other contacts
@@ -477,7 +485,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         raise ReplayModelError(f"MuJoCo body origins differ from the plan's by {err0:.3g} m at t = 0: "
                                "the trajectory does not belong to this character")
     fn_plan = _normal_bw(traj) if len(traj.contact_names) else np.zeros((traj.n_intervals, 0))
-    press_loaded_contacts(mujoco, model, data, mm, traj, fn_plan[0] >= PRESS_LOADED_BW, settings.start_press)
+    press_loaded_contacts(mujoco, model, data, mm, traj, pressed_contacts(traj, fn_plan)[0], settings.start_press)
     nb, nj = traj.n_base, len(traj.tau_names)
     ctl = make_law(traj, mm, settings, L, gains)
     jcols, jq_adr, jv_adr = ctl.jcols, ctl.jq_adr, ctl.jv_adr
@@ -640,7 +648,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
     if horizon is None:
         horizon = min(LOCAL_STEPS * float(np.median(np.diff(traj.t))), 0.5 * float(traj.t[-1]))
     n = max(1, int(round(horizon / settings.dt)))
-    loaded = (_normal_bw(traj) if len(traj.contact_names) else np.zeros((traj.n_intervals, 0))) >= PRESS_LOADED_BW
+    loaded = pressed_contacts(traj)
     rows = []
     for k in range(0, traj.n_intervals, max(1, every)):
         t0 = float(traj.t[k])

@@ -23,8 +23,8 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
-from sim_playback.replay import (PRESS_LOADED_BW, ReplaySettings, _angle_between, _mujoco, _normal_bw, build_model,
-                                 press_loaded_contacts)
+from sim_playback.replay import (ReplaySettings, _angle_between, _mujoco, build_model, press_loaded_contacts,
+                                 pressed_contacts)
 from urdf_io.morphology import Morphology
 
 FALL_CHECK_S = 0.002       # s between fall checks (and checks for limbs on the ground)
@@ -131,10 +131,9 @@ class ServoPlant:
         self.data.qpos[self.mm.qpos_idx[act]] = q0[act]
         self.data.qvel[self.mm.dof_idx[act]] = traj.qd[start_node][act]
         mujoco.mj_forward(self.model, self.data)
-        if len(traj.contact_names) and start_node < traj.n_intervals:
-            # as a replay does: the contacts the first step loads start pressed into the ground
-            loaded = _normal_bw(traj)[start_node] >= PRESS_LOADED_BW
-            press_loaded_contacts(mujoco, self.model, self.data, self.mm, traj, loaded, start_press)
+        if start_node < traj.n_intervals:     # as a replay starts: the first step's loaded contacts pressed
+            press_loaded_contacts(mujoco, self.model, self.data, self.mm, traj, pressed_contacts(traj)[start_node],
+                                  start_press)
         nb = traj.n_base
         cols = [nb + i for i, a in enumerate(traj.joint_active) if a]
         self.joint_names = tuple(traj.q_names[c] for c in cols)
