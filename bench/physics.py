@@ -25,11 +25,13 @@ CHARACTERS = ("finger_runner", "canine", "humanoid", "giraffe")
 
 
 def settings(m, task: str) -> PlanSettings:
-    """What `gaitforge plan NAME [--cycle]` uses (gaitforge.cmd_plan.settings_from_args)."""
-    d = m.planning
-    return PlanSettings(task=task, distance=d.distance, speed=d.speed, nodes=40 if task == "cycle" else d.nodes,
-                        hm=d.hm, mu=d.mu, friction_directions=d.friction_directions, mode=d.plane,
-                        height_band=d.height_band, max_grf=d.max_grf, max_loading_rate=d.max_loading_rate or None)
+    """What `gaitforge plan NAME [--cycle]` uses: the command's own defaults (gaitforge.cmd_plan), its
+    speed limit's horizon included."""
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import fit_speed_limit, settings_from_args
+
+    args = build_parser().parse_args(["plan", m.name, "--quiet"] + (["--cycle"] if task == "cycle" else []))
+    return fit_speed_limit(m, settings_from_args(m, args), args)
 
 
 def one(name: str, task: str, folder: Path) -> dict:

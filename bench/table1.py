@@ -51,9 +51,11 @@ PERTURBED = (7.9, 7.95, 8.05, 8.1)
 
 def cold_plan(name: str, distance: float, integrator: str, out: str,
               max_time: float | None = None) -> tuple[float, dict, bool]:
-    """``gaitforge plan NAME`` in a fresh process, as a user times it: (wall s, report.json, converged)."""
+    """``gaitforge plan NAME`` in a fresh process, as a user times it: (wall s, report.json, converged).
+    The method's task: 150 nodes, no speed limit (``--max-froude 0``; the command's default since the
+    twelfth session plans a longer horizon where the body would run faster than Froude 0.4)."""
     cmd = [sys.executable, "-m", "gaitforge", "plan", name, "--distance", str(distance), "--integrator", integrator,
-           "--out", out, "--quiet"] + ([] if max_time is None else ["--max-time", str(max_time)])
+           "--max-froude", "0", "--out", out, "--quiet"] + ([] if max_time is None else ["--max-time", str(max_time)])
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - t0

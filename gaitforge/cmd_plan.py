@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 from gaitforge import exitcodes
-from planner.errors import PlannerInputError, TerrainError
-from planner.plan import REPLAYED_FROUDE, plan
+from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
+from planner.plan import REPLAYED_FROUDE, plan, reach_nodes
 from planner.settings import PlanSettings
 from planner.step_accuracy import finer_step
 from planner.transcription import TRANSCRIPTIONS
@@ -47,6 +47,10 @@ def register(sub) -> None:
                    "does not converge on these problems yet)")
     p.add_argument("--max-grf", type=float, metavar="BW",
                    help="peak normal force of any one contact, in body weights (default from the character, 3)")
+    p.add_argument("--max-froude", type=float, metavar="F",
+                   help="reach: mean speed at most sqrt(F g L), L the body's length scale (base height above its "
+                        "lowest contact; default from the character, 0.4); without --nodes the horizon grows to fit "
+                        "(0 = no limit: the method's task, 8 m in at most 150 nodes)")
     p.add_argument("--max-loading-rate", type=float, metavar="BW_PER_S",
                    help="how fast any contact's normal force may change, in body weights per second (default "
                         "from the character, 60: a 3 body-weight stance loads over a few 20 ms steps; no limit with --servos "
@@ -145,6 +149,7 @@ def settings_from_args(m, args) -> PlanSettings:
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        max_froude=_froude(args.max_froude if getattr(args, "max_froude", None) is not None else d.max_froude),
         load_share=args.load_share if args.load_share is not None else d.load_share,
         friction_needs_contact=getattr(args, "friction_needs_contact", PlanSettings.friction_needs_contact),
         sagittal_seed=getattr(args, "sagittal_seed", PlanSettings.sagittal_seed),
@@ -153,6 +158,38 @@ def settings_from_args(m, args) -> PlanSettings:
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
         terrain=terrain_of(m, getattr(args, "terrain", None))).validate()
+
+
+MAX_AUTO_NODES = 2000   # the most nodes the speed limit may add unasked (a 40 s horizon at 20 ms)
+
+
+def fit_speed_limit(m, s: PlanSettings, args) -> PlanSettings:
+    """The reach's horizon and its speed limit: without --nodes, the nodes grow until the limit's shortest
+    horizon fits; with --nodes too few for the character's default limit, the limit is dropped (and said
+    so); with --nodes too few for an asked --max-froude, ``plan`` refuses the task."""
+    need = reach_nodes(m, s)
+    if need <= s.nodes:
+        return s
+    quiet = getattr(args, "quiet", False)
+    if args.nodes is not None:
+        if getattr(args, "max_froude", None) is not None:
+            return s     # asked for both: precheck says what the limit needs
+        if not quiet:
+            print(f"  {s.nodes} nodes are too few for {s.distance:g} m within the default speed limit (Froude "
+                  f"{s.max_froude:g}, {need} nodes): planned without it", file=sys.stderr)
+        return s.with_(max_froude=None).validate()
+    if need > MAX_AUTO_NODES:
+        raise ImpossibleTaskError(f"--distance {s.distance:g} m within Froude {s.max_froude:g} needs {need} nodes of "
+                                  f"{s.hm:g} s (at most {MAX_AUTO_NODES} are planned unasked): plan a shorter "
+                                  "distance, or give --nodes, or --max-froude 0 for no speed limit")
+    if not quiet:
+        print(f"  {s.nodes} -> {need} nodes: {s.distance:g} m within Froude {s.max_froude:g} takes longer than "
+              f"{s.nodes} nodes of {s.hm:g} s", file=sys.stderr)
+    return s.with_(nodes=need).validate()
+
+
+def _froude(value: float | None) -> float | None:
+    return None if value is None or value == 0 else value
 
 
 def contact_rules(args, d) -> dict:
@@ -285,6 +322,7 @@ def run(args) -> int:
         smap = load_servo_map(args.servos)
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)
     s = settings_from_args(m, args)
+    s = fit_speed_limit(m, s, args)
     if smap is not None:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name

@@ -1,16 +1,18 @@
 """``make demo``: the main job on a bundled character, end to end, and a servo-built prototype.
 
-1. load the Finger Runner and print its model; 2. plan the method's task (8 m from rest, 150 nodes);
-3. plan a loopable gait cycle within its servos' limits (the 8 m sprint needs more torque and speed
-than Dynamixel servos have, and pre-flight would rightly refuse it), with its feedback law; 4. verify
-that cycle in MuJoCo under its feedback law, also with model error (masses +-10%, friction, weaker
-motors, a push): the demo stops if it does not verify; 5. animate it beside its MuJoCo replay (GIF).
-The servo part is the prototype built from servos, ``servo_quad`` (eight XM430-W350, 1.5 kg): 6. plan
-its walking cycle within the servos' torque-speed lines, with their gear armature; 7. resample it to a
-100 Hz schedule, looped ten times; 8. play it on an emulated Dynamixel bus whose servos drive a MuJoCo
-model of the robot (the real dynamixel_sdk over a pseudo-terminal, the actuator model between goal
-and torque) and print the playback summary and what the simulated robot did (distance, falls, current
-and heat per servo, an animation).
+1. load the Finger Runner and print its model; 2. plan the method's task, 8 m from rest, within the
+default speed limit (a Froude number of 0.4: 316 nodes instead of the method's 150; bench/NOTES.md,
+twelfth session); 3. verify it in MuJoCo under its feedback law, also with model error (masses +-10%,
+friction, weaker motors, a push); 4. plan a loopable gait cycle within its servos' limits (the 8 m
+run needs more torque and speed than Dynamixel servos have, and pre-flight would rightly refuse it),
+with its feedback law; 5. verify that cycle the same way: the demo stops if either does not verify;
+6. animate the cycle beside its MuJoCo replay (GIF). The servo part is the prototype built from
+servos, ``servo_quad`` (eight XM430-W350, 1.5 kg): 7. plan its walking cycle within the servos'
+torque-speed lines, with their gear armature; 8. resample it to a 100 Hz schedule, looped ten times;
+9. play it on an emulated Dynamixel bus whose servos drive a MuJoCo model of the robot (the real
+dynamixel_sdk over a pseudo-terminal, the actuator model between goal and torque) and print the
+playback summary and what the simulated robot did (distance, falls, current and heat per servo, an
+animation).
 """
 from __future__ import annotations
 
@@ -30,7 +32,10 @@ def main(argv: list[str] | None = None) -> int:
     quad_servos = str(characters_dir() / "servo_quad" / "servos.toml")
     steps = [
         ("model", ["info", name]),
-        ("plan: the method's task (8 m from rest, 150 nodes)", ["plan", name, "--out", str(out / "reach")]),
+        ("plan: the method's task, 8 m from rest, within the default speed limit (Froude 0.4)",
+         ["plan", name, "--out", str(out / "reach")]),
+        ("verify: the 8 m run in MuJoCo under its feedback law, also with model error",
+         ["verify", str(out / "reach"), "--perturb", "--json", str(out / "reach" / "verify.json")]),
         ("plan: a loopable gait cycle within the servos' torque and speed limits",
          ["plan", name, "--cycle", "--speed", "0.4", "--servos", servos, "--out", str(out / "cycle")]),
         ("verify: the cycle in MuJoCo under its feedback law, also with model error",

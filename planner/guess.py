@@ -11,7 +11,8 @@ def default_guess(nlp: NLP) -> dict[str, np.ndarray]:
     s, V = nlp.settings, nlp.vars
     lay = nlp.dyn.layout
     N, nc = s.nodes, len(nlp.dyn.contact_names)
-    h = 0.5 * (s.h_min + s.h_max)
+    h_lo, h_hi = float(V.view(nlp.lbw, "h").min()), float(V.view(nlp.ubw, "h").max())
+    h = 0.5 * (h_lo + h_hi)
     if s.period is not None:
         h = s.period / (N * s.hm)
     T = N * s.hm * h

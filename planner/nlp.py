@@ -259,6 +259,25 @@ def characteristic_length(m: Morphology, dyn: Dynamics, q0: np.ndarray) -> float
     return max(0.05, float(q0[dyn.layout.q_names.index("base_z")] - P[2].min()) if P.size else 0.3)
 
 
+def reach_length(s: PlanSettings) -> float:
+    """How far a reach task goes in the plane, m (to its goal point, else its distance)."""
+    return math.hypot(*s.goal) if s.goal is not None else s.distance
+
+
+def min_duration(s: PlanSettings, length: float) -> float:
+    """The shortest horizon, s, that keeps a reach's mean speed within ``max_froude`` (0 without it)."""
+    if s.task != "reach" or s.max_froude is None:
+        return 0.0
+    return reach_length(s) / math.sqrt(s.max_froude * GRAVITY * length)
+
+
+def step_band(s: PlanSettings, length: float) -> tuple[float, float]:
+    """(lower, upper) bound of the step scale h (steps of h x hm seconds): the settings' band, its lower end
+    raised where the speed limit needs a longer horizon (never above the upper end: precheck refuses that)."""
+    lo = max(s.h_min, min_duration(s, length) / (s.nodes * s.hm))
+    return min(lo, s.h_max), s.h_max
+
+
 def initial_pose(m: Morphology, dyn: Dynamics, terrain: Terrain = FLAT) -> np.ndarray:
     """Initial q: the character file's joint angles and base pitch, the base at x = y = 0, lowered
     (or raised) so that the lowest contact point touches the ground (z = 0, or the terrain's surface
@@ -458,7 +477,7 @@ def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_in
     lb["fn"][:], ub["fn"][:] = 0.0, cap
     lb["beta"][:], ub["beta"][:] = 0.0, cap * s.mu
     lb["gamma"][:], ub["gamma"][:] = 0.0, VEL_CAP
-    lb["h"][:], ub["h"][:] = s.h_min, s.h_max
+    lb["h"][:], ub["h"][:] = step_band(s, characteristic_length(m, dyn, q_init))
     lb["eps"][:], ub["eps"][:] = 0.0, 1.0
     if s.task == "reach":
         lb["q"][0, :], ub["q"][0, :] = q_init, q_init

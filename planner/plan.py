@@ -15,7 +15,7 @@ from planner.errors import ImpossibleTaskError, PlannerError, WarmStartError
 from planner.gains import Gains
 from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
-from planner.nlp import NLP, build_nlp
+from planner.nlp import NLP, build_nlp, characteristic_length, initial_pose, min_duration, reach_length
 from planner.residuals import TOLERANCES, compute_residuals
 from planner.settings import PlanSettings
 from planner.terrain import frame_components, world_forces
@@ -77,6 +77,14 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
                 f"x = {xc.min():.3f} m, behind the slope's foot (it must be at least {need:.3f} m): put the foot "
                 f"behind the character, e.g. --terrain slope:{s.terrain.angle_deg:g},{fix:g}")
     T_max = s.nodes * s.hm * s.h_max
+    if s.task == "reach" and min_duration(s, nlp.scales.length) > T_max * (1 + 1e-9):
+        T_min = min_duration(s, nlp.scales.length)
+        v = reach_length(s) / T_min
+        raise ImpossibleTaskError(
+            f"{reach_length(s):g} m at a Froude number of at most {s.max_froude:g} (a mean speed of at most "
+            f"{v:.2f} m/s for this body's length scale of {nlp.scales.length:.3f} m) takes at least {T_min:.2f} s, "
+            f"and {s.nodes} nodes of at most {s.hm * s.h_max:g} s give {T_max:.2f} s: use --nodes "
+            f"{nodes_for_duration(s, T_min)} or more, or a higher --max-froude")
     if s.task == "reach":
         v_needed = s.distance / T_max
         if v_needed > 50.0:
@@ -170,7 +178,7 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
             d = int(np.argmax(proj))
             beta[k, c, d] = max(proj[d], 0.0)
             gamma[k, c] = max(0.0, float(np.max(-(dirs @ v[c, :2]))))
-    h = np.clip(np.diff(traj.t) / s.hm, s.h_min, s.h_max)
+    h = np.clip(np.diff(traj.t) / s.hm, nlp.vars.view(nlp.lbw, "h"), nlp.vars.view(nlp.ubw, "h"))
     return fill_extra({"q": q, "qd": qd, "u": np.clip(u, -1, 1), "fn": fn, "beta": beta, "gamma": gamma, "h": h,
                        "eps": np.array([0.01])}, nlp)
 
@@ -248,6 +256,25 @@ def froude_number(traj: Trajectory, length: float) -> float:
     d = np.asarray(traj.base_pos[-1, :2] - traj.base_pos[0, :2], dtype=float)
     v = float(np.linalg.norm(d)) / float(traj.t[-1]) if traj.t[-1] > 0 else 0.0
     return v * v / (9.81 * length) if length > 0 else math.inf
+
+
+FROUDE_NODE_MARGIN = 1.1   # nodes for a speed limit: its shortest horizon x this, so the steps keep a band
+
+
+def nodes_for_duration(s: PlanSettings, duration: float) -> int:
+    """Nodes of at most hm x h_max seconds that span ``duration`` s with FROUDE_NODE_MARGIN to spare."""
+    return int(math.ceil(duration * FROUDE_NODE_MARGIN / (s.hm * s.h_max)))
+
+
+def reach_nodes(m: Morphology, s: PlanSettings) -> int:
+    """The nodes a reach needs to keep within its ``max_froude``: ``s.nodes``, or more where the limit's
+    shortest horizon is longer than they span."""
+    if s.task != "reach" or s.max_froude is None:
+        return s.nodes
+    dyn = get_dynamics(m, s.mode)
+    length = characteristic_length(m, dyn, initial_pose(m, dyn, s.terrain))
+    T_min = min_duration(s, length)
+    return s.nodes if T_min <= s.nodes * s.hm * s.h_max else max(s.nodes, nodes_for_duration(s, T_min))
 
 
 def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,

@@ -38,6 +38,8 @@ class PlanSettings:
     hm: float = 0.02
     h_min: float = 0.8
     h_max: float = 1.0
+    max_froude: float | None = None        # reach: mean speed at most sqrt(max_froude g L), L the plan's length
+                                           # scale (planner.nlp.characteristic_length): a lower bound on the steps
     mu: float = 5.0
     friction_directions: int = 10
     mode: str = "sagittal"
@@ -141,6 +143,9 @@ class PlanSettings:
                 bad(name, "must be a positive number")
         if not (0 < self.h_min <= self.h_max):
             bad("h_min", "needs 0 < h_min <= h_max")
+        if self.max_froude is not None and not (isinstance(self.max_froude, (int, float))
+                                                and math.isfinite(self.max_froude) and self.max_froude > 0):
+            bad("max_froude", "must be a positive number (v^2 / (g L) of the mean speed); 0 on the command line or in a character file: no limit")
         if self.task == "reach" and not (math.isfinite(self.distance) and self.distance >= 0):
             bad("distance", "must be a non-negative number of metres")
         if self.task == "cycle" and not math.isfinite(self.speed):

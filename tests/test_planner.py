@@ -800,3 +800,58 @@ def test_the_iteration_monitor_stops_on_target_or_on_an_accepted_iterate():
     calls = []
     reached, out = run(5e-5, 5 * tol, lambda x: calls.append(1) and False, n=2 * ACCEPT_EVERY)
     assert not reached and out == [0] * (2 * ACCEPT_EVERY) and len(calls) == 2      # throttled
+
+
+def test_speed_limit_sets_the_horizon_of_a_reach(runner, tmp_path, capsys):
+    """max_froude bounds a reach's mean speed by sqrt(F g L): the steps' lower bound rises so the horizon is
+    at least distance / that speed (a real solve keeps it), reach_nodes names the nodes that span it, the
+    command line grows the default horizon to fit, drops the character's default limit when --nodes are
+    too few for it (and says so), and refuses an asked limit the nodes cannot hold."""
+    import math
+
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import fit_speed_limit, settings_from_args
+    from planner.nlp import characteristic_length, initial_pose, min_duration
+    from planner.plan import reach_nodes
+
+    dyn = get_dynamics(runner, "sagittal")
+    L = characteristic_length(runner, dyn, initial_pose(runner, dyn))
+    s = PlanSettings(distance=8.0, max_froude=0.4)
+    T = 8.0 / math.sqrt(0.4 * 9.81 * L)
+    assert math.isclose(min_duration(s, L), T)
+    n = reach_nodes(runner, s)
+    assert n > 150 and n * s.hm >= T and (n - 1) * s.hm < T * 1.2
+    assert reach_nodes(runner, PlanSettings(distance=8.0)) == 150         # no limit: the nodes given
+    assert reach_nodes(runner, PlanSettings(distance=1.0, max_froude=0.4)) == 150   # it fits already
+    with pytest.raises(PlannerInputError, match="--max-froude"):
+        PlanSettings(max_froude=-1.0).validate()
+    ap = build_parser()
+    d = settings_from_args(runner, ap.parse_args(["plan", "finger_runner"]))
+    assert d.max_froude == runner.planning.max_froude == 0.4
+    assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner", "--max-froude", "0"])).max_froude is None
+    args = ap.parse_args(["plan", "finger_runner"])
+    assert fit_speed_limit(runner, d, args).nodes == n
+    from urdf_io import characters_dir
+    src = characters_dir() / "finger_runner" / "finger_runner.toml"
+    toml = tmp_path / "finger_runner.toml"                 # a character file's own default: 0 = no limit
+    text = src.read_text().replace("[planning]", "[planning]\nmax_froude = 0", 1)
+    toml.write_text(text.replace('urdf = "', f'urdf = "{src.parent}/', 1))
+    m0 = load_character(toml)
+    assert m0.planning.max_froude == 0
+    a0 = ap.parse_args(["plan", str(toml)])
+    assert fit_speed_limit(m0, settings_from_args(m0, a0), a0).nodes == 150
+    args = ap.parse_args(["plan", "finger_runner", "--nodes", "150"])
+    dropped = fit_speed_limit(runner, settings_from_args(runner, args), args)
+    assert dropped.nodes == 150 and dropped.max_froude is None
+    assert "planned without it" in capsys.readouterr().err
+    with pytest.raises(ImpossibleTaskError, match=f"--nodes {n}"):
+        plan(runner, PlanSettings(distance=8.0, nodes=150, max_froude=0.4), tmp_path / "refused", quiet=True)
+    assert not (tmp_path / "refused").exists()
+    # a real solve: 1 m in 40 steps of at most 20 ms at Froude <= 0.34 takes at least 0.78 s of the 0.8 allowed
+    F = round((1.0 / 0.78) ** 2 / (9.81 * L), 6)
+    code = main(["plan", "finger_runner", "--distance", "1", "--nodes", "40", "--max-froude", str(F),
+                 "--out", str(tmp_path / "slow"), "--quiet"])
+    assert code == exitcodes.OK
+    rep = json.loads((tmp_path / "slow" / "report.json").read_text())
+    assert rep["settings"]["max_froude"] == F
+    assert rep["duration_s"] >= 0.78 - 1e-5 and rep["froude"] <= F * (1 + 1e-6)

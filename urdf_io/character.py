@@ -22,6 +22,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     nodes = 150; hm = 0.02; friction_directions = 10
     max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
+    max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
 """
 from __future__ import annotations
 
@@ -55,7 +56,7 @@ JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
-                  "max_loading_rate": float, "load_share": float, "terrain": dict}
+                  "max_loading_rate": float, "load_share": float, "max_froude": float, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 
 

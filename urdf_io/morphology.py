@@ -75,7 +75,8 @@ class PlanningDefaults:
     scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
     the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
     body weights per second (0: no limit); ``load_share`` each contact's least share of an equal split of
-    the body weight, averaged over a plan (0: no rule)."""
+    the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
+    sqrt(max_froude g L), L the body's length scale (0: no limit)."""
 
     plane: str = "sagittal"
     height_band: float = 0.4
@@ -88,6 +89,8 @@ class PlanningDefaults:
     max_grf: float = 3.0               # body weights: peak normal force of any one contact
     max_loading_rate: float = 60.0     # body weights per second: how fast it may change (0: no limit)
     load_share: float = 0.0            # each contact's least share of an equal split of the body weight (0: no rule)
+    max_froude: float = 0.4            # a reach's mean speed^2 / (g L) at most this (0: no limit): faster plans
+                                       # fell in MuJoCo (bench/NOTES.md, eleventh and twelfth sessions)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

@@ -38,7 +38,7 @@ TARGET_KEY = {"scale_length": "links", "scale_mass": "links", "payload": "link",
 # that a TOML value can give; `mode` (the plane) and the debugging ones are left out
 _NOT_PLAN = {"mode", "verbose", "ipopt_options", "terrain", "goal"}   # terrain, goal: not TOML scalars
 PLAN_FIELDS = {f.name: f for f in fields(PlanSettings) if f.name not in _NOT_PLAN}
-OPTIONAL_FLOAT = {"period", "max_grf", "max_loading_rate", "max_time"}
+OPTIONAL_FLOAT = {"period", "max_grf", "max_loading_rate", "max_time", "max_froude"}
 OPTIONAL_STR = {"coarse_integrator"}
 
 
