@@ -40,7 +40,8 @@ class LQRWeights:
     pos_scale: float = 0.05        # translation error that costs as much as ...
     angle_scale: float = 0.05      # ... this angle error (rad) and ...
     rate_scale: float = 0.5        # ... these rates, in the position units per sqrt(L/g)
-    base_x_weight: float = 0.1     # the forward position matters less than posture
+    base_x_weight: float = 0.3     # the forward position matters less than posture (at 0.1 the slower sprints'
+                                   # replays lagged 7-12% behind; bench/NOTES.md, twelfth session)
     r_weight: float = 1.0          # torque weight: (tau / tau_max)^2 against a unit state cost
     foot_scale: float = 0.01       # contact-point height error (in L) that costs as much as a unit above:
                                    # where a foot is decides when it touches the ground
