@@ -3,7 +3,7 @@
 1. load the Finger Runner and print its model; 2. plan the method's task, 8 m from rest, within the
 default speed limit (a Froude number of 0.4: 316 nodes instead of the method's 150; bench/NOTES.md,
 twelfth session); 3. verify it in MuJoCo under its feedback law, also with model error (masses +-10%,
-friction, weaker motors, a push); 4. plan a loopable gait cycle within its servos' limits (the 8 m
+friction, weaker motors, a push), and animate it beside its replay (GIF); 4. plan a loopable gait cycle within its servos' limits (the 8 m
 run needs more torque and speed than Dynamixel servos have, and pre-flight would rightly refuse it),
 with its feedback law; 5. verify that cycle the same way: the demo stops if either does not verify;
 6. animate the cycle beside its MuJoCo replay (GIF). The servo part is the prototype built from
@@ -36,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
          ["plan", name, "--out", str(out / "reach")]),
         ("verify: the 8 m run in MuJoCo under its feedback law, also with model error",
          ["verify", str(out / "reach"), "--perturb", "--json", str(out / "reach" / "verify.json")]),
+        ("animate: the 8 m run beside its MuJoCo replay",
+         ["animate", str(out / "reach"), "--replay", "--out", str(out / "reach" / "animation.gif"), "--quiet"]),
         ("plan: a loopable gait cycle within the servos' torque and speed limits",
          ["plan", name, "--cycle", "--speed", "0.4", "--servos", servos, "--out", str(out / "cycle")]),
         ("verify: the cycle in MuJoCo under its feedback law, also with model error",
