@@ -79,7 +79,9 @@ def giraffe():
     sk = _quadruped("giraffe", body_m=330.0, body_size=(1.40, 0.60, 0.70), leg_len=(0.80, 0.80),
                     leg_m=(14.0, 6.0), neck=[(0.70, 22.0, 2500.0), (0.70, 14.0, 1200.0), (0.45, 8.0, 300.0)],
                     head_m=None, tail=(0.70, 2.0, 60.0), tau_hip=3000.0, tau_knee=3000.0)
-    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4))
+    # reaches within Froude 0.2, not the default 0.4: at 0.4 its 8 m does not converge, at 0.3 only in the
+    # last-resort cap stage (bench/NOTES.md, twelfth session)
+    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4, max_froude=0.2))
 
 
 def humanoid():

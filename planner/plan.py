@@ -178,7 +178,7 @@ def values_from_trajectory(traj: Trajectory, nlp: NLP) -> dict:
             d = int(np.argmax(proj))
             beta[k, c, d] = max(proj[d], 0.0)
             gamma[k, c] = max(0.0, float(np.max(-(dirs @ v[c, :2]))))
-    h = np.clip(np.diff(traj.t) / s.hm, nlp.vars.view(nlp.lbw, "h"), nlp.vars.view(nlp.ubw, "h"))
+    h = np.clip(np.diff(traj.t) / s.hm, float(nlp.vars.view(nlp.lbw, "h").min()), float(nlp.vars.view(nlp.ubw, "h").max()))
     return fill_extra({"q": q, "qd": qd, "u": np.clip(u, -1, 1), "fn": fn, "beta": beta, "gamma": gamma, "h": h,
                        "eps": np.array([0.01])}, nlp)
 
