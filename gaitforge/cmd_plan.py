@@ -332,7 +332,9 @@ def run(args) -> int:
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
     print(f"{m.name}: {verdict} (solver: {rep['status']}); {rep['iterations']} iterations in {rep['wall_s']['total']:.1f} s; "
-          f"distance {rep['distance_m']:.2f} m in {rep['duration_s']:.2f} s; eps {rep['eps']:.2e}; "
+          f"distance {rep['distance_m']:.2f} m in {rep['duration_s']:.2f} s"
+          + (f" (Froude {rep['froude']:.2f})" if s.task == "reach" and rep.get("froude") is not None else "")
+          + f"; eps {rep['eps']:.2e}; "
           f"cost of transport {rep['cost_of_transport']:.3f}")
     if not s.terrain.is_flat:
         print(f"  terrain: {s.terrain.describe()} (contact heights and friction cones measured to its surface)")
