@@ -32,6 +32,12 @@ pytest.importorskip("mujoco")
 pytestmark = pytest.mark.mujoco
 
 ROOT = Path(__file__).resolve().parents[1]
+# The simulated bus answers after its physics has caught up with the wall clock: on the 2-core test VM a
+# run of this file had one of these tests time out 30-50% of the time (the simulator stalling for over a
+# second, at the twelfth session's start commit too, each test passing alone), so they rerun up to twice
+# (pytest-rerunfailures) and a rerun is reported as such.
+REALTIME = pytest.mark.flaky(reruns=2)
+
 QUAD_SERVOS = characters_dir() / "servo_quad" / "servos.toml"
 
 
@@ -106,6 +112,7 @@ def schedule_around_the_stance(seconds=2.0, rate=100.0, amp=0.08):
     return Schedule(t=t, joint_names=m.joint_names, pos=pos, vel=vel, tau=np.zeros_like(pos))
 
 
+@REALTIME
 @pytest.mark.timeout(120)
 def test_play_sim_end_to_end_through_the_sdk(fast_sdk, tmp_path, capsys):
     csv = schedule_around_the_stance().write_csv(tmp_path / "schedule.csv")
@@ -129,6 +136,7 @@ def test_play_sim_end_to_end_through_the_sdk(fast_sdk, tmp_path, capsys):
     assert summary["frames_sent"] == 201 and summary["completed"]
 
 
+@REALTIME
 @pytest.mark.timeout(120)
 def test_mockbus_sim_serves_a_player_in_another_process(fast_sdk, tmp_path, capsys):
     csv = schedule_around_the_stance(seconds=1.5).write_csv(tmp_path / "schedule.csv")
@@ -165,6 +173,7 @@ def quad_plan(tmp_path_factory):
     return out
 
 
+@REALTIME
 @pytest.mark.timeout(60)
 def test_a_servo_that_stops_answering_mid_walk_ends_in_torque_off(fast_sdk, quad_plan, tmp_path):
     from gaitforge.simbus import build_rig
@@ -190,6 +199,7 @@ def test_a_servo_that_stops_answering_mid_walk_ends_in_torque_off(fast_sdk, quad
     assert partial["completed"] is False and "servo 3 (front_right_hip)" in partial["fault"]
 
 
+@REALTIME
 @pytest.mark.timeout(90)
 def test_a_physics_stall_is_a_late_frame_not_a_silent_servo(fast_sdk, quad_plan, tmp_path):
     """The simulated servos answer once the physics has caught up with the bus clock; a 0.3 s stall of
@@ -247,6 +257,7 @@ def test_plan_servos_respects_the_torque_speed_line(quad_plan):
     assert [n for n, _ in rep["settings"]["torque_speed"]] == list(traj.tau_names)
 
 
+@REALTIME
 @pytest.mark.timeout(120)
 def test_play_sim_plan_with_and_without_the_feedback_law(fast_sdk, quad_plan, tmp_path, capsys):
     """Three loops of the prototype's servo-capped cycle: positions with the torque feed-forward (the
