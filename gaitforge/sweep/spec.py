@@ -183,6 +183,8 @@ def _plan_items(d, path) -> tuple[tuple[str, object], ...]:
         default = PLAN_FIELDS[k].default
         if k in OPTIONAL_FLOAT:
             v = _number(v, path, field)
+            if k == "max_froude" and v == 0:
+                v = None                                 # 0: no speed limit, as in a character file
         elif k in OPTIONAL_STR or isinstance(default, str):
             if not isinstance(v, str):
                 raise _err(path, field, f"{v!r} is not a string")
