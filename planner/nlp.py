@@ -428,14 +428,14 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     eps = w[V.slice("eps")][0]
     f = s.eps_weight * eps + s.reg_weight * reg + s.smooth_weight * smooth + s.grf_weight * grf
 
-    lb, ub = variable_bounds(m, dyn, s, V, q_init)
+    lb, ub = variable_bounds(m, dyn, s, V, q_init, sc.length)
     return NLP(settings=s, dyn=dyn, scales=sc, vars=V, w=w, f=f, g_task=ca.vertcat(*g) if g else ca.SX(0, 1),
                lbw=V.pack(lb), ubw=V.pack(ub), lbg=np.concatenate(lbg), ubg=np.concatenate(ubg), q_init=q_init,
                dirs=dirs, energy_expr=energy, groups=groups, interval=interval, n_interval_rows=N * n_k,
                transcription=trans)
 
 
-def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_init: np.ndarray):
+def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_init: np.ndarray, length: float):
     """(lower, upper) per variable: joint position and rate limits, the base's height band and pitch
     range, torque within ``effort_fraction`` of its limit, normal force up to ``max_grf`` body weights, the step-scale band,
     and the task's fixed ends."""
@@ -477,7 +477,7 @@ def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_in
     lb["fn"][:], ub["fn"][:] = 0.0, cap
     lb["beta"][:], ub["beta"][:] = 0.0, cap * s.mu
     lb["gamma"][:], ub["gamma"][:] = 0.0, VEL_CAP
-    lb["h"][:], ub["h"][:] = step_band(s, characteristic_length(m, dyn, q_init))
+    lb["h"][:], ub["h"][:] = step_band(s, length)
     lb["eps"][:], ub["eps"][:] = 0.0, 1.0
     if s.task == "reach":
         lb["q"][0, :], ub["q"][0, :] = q_init, q_init

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.dynamics import Dynamics, base_position, base_rotation, get_dynamics, quat_wxyz
+from planner.dynamics import GRAVITY, Dynamics, base_position, base_rotation, get_dynamics, quat_wxyz
 from planner.errors import ImpossibleTaskError, PlannerError, WarmStartError
 from planner.gains import Gains
 from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
@@ -77,8 +77,8 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
                 f"x = {xc.min():.3f} m, behind the slope's foot (it must be at least {need:.3f} m): put the foot "
                 f"behind the character, e.g. --terrain slope:{s.terrain.angle_deg:g},{fix:g}")
     T_max = s.nodes * s.hm * s.h_max
-    if s.task == "reach" and min_duration(s, nlp.scales.length) > T_max * (1 + 1e-9):
-        T_min = min_duration(s, nlp.scales.length)
+    T_min = min_duration(s, nlp.scales.length)
+    if T_min > T_max * (1 + 1e-9):
         v = reach_length(s) / T_min
         raise ImpossibleTaskError(
             f"{reach_length(s):g} m at a Froude number of at most {s.max_froude:g} (a mean speed of at most "
@@ -255,7 +255,7 @@ def froude_number(traj: Trajectory, length: float) -> float:
     """The plan's mean horizontal speed squared over g L: how fast it moves for its size."""
     d = np.asarray(traj.base_pos[-1, :2] - traj.base_pos[0, :2], dtype=float)
     v = float(np.linalg.norm(d)) / float(traj.t[-1]) if traj.t[-1] > 0 else 0.0
-    return v * v / (9.81 * length) if length > 0 else math.inf
+    return v * v / (GRAVITY * length) if length > 0 else math.inf
 
 
 FROUDE_NODE_MARGIN = 1.1   # nodes for a speed limit: its shortest horizon x this, so the steps keep a band
