@@ -22,7 +22,7 @@ import numpy as np
 
 from bench.common import RESULTS, write
 from planner.errors import PlannerInputError
-from planner.plan import plan
+from planner.plan import body_step, plan
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -78,7 +78,7 @@ def random_creature(rng: np.random.Generator, idx: int):
 
 
 def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
-        integrator: str = PlanSettings.integrator, hm: float = 0.02, no_slide: bool = PlanSettings.no_slide,
+        integrator: str = PlanSettings.integrator, hm: float | None = None, no_slide: bool = PlanSettings.no_slide,
         land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
@@ -102,12 +102,13 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
             folder = Path(tmp) / m0.name
             toml = write_character(m0, folder, m0.name)
             m = load_character(toml)
-            T = nodes * hm * 0.9
+            h = hm if hm is not None else body_step(m, mode)     # as gaitforge plan: the step for its size
+            T = nodes * h * 0.9
             dist = round(0.8 * T * math.sqrt(0.5 * 9.81 * info["leg_m"]), 2)
-            row = {"creature": m.name, **info, "distance_m": dist, "dof": m.n_joints + 3}
+            row = {"creature": m.name, **info, "distance_m": dist, "hm_s": h, "dof": m.n_joints + 3}
             t0 = time.perf_counter()
             try:
-                r = plan(m, PlanSettings(nodes=nodes, hm=hm, distance=dist, integrator=integrator, no_slide=no_slide,
+                r = plan(m, PlanSettings(nodes=nodes, hm=h, distance=dist, integrator=integrator, no_slide=no_slide,
                                          contact_at_start=land_first, energy_stage=energy,
                                          max_loading_rate=max_loading_rate, mode=mode,
                                          standing_start=standing_start, landed_end=landed_end), folder / "plan",
@@ -152,7 +153,7 @@ def _verify(m, plan_dir: Path) -> dict:
         return {"verified": False, "verify_cause": f"replay error: {e}"}
 
 
-COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "converged", "iterations", "solve_s",
+COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "hm_s", "converged", "iterations", "solve_s",
            "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
            "verify_cause", "cause"]
 
@@ -162,7 +163,8 @@ def main(argv=None):
     ap.add_argument("--count", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--nodes", type=int, default=60)
-    ap.add_argument("--hm", type=float, default=0.02)
+    ap.add_argument("--hm", type=float, default=None,
+                    help="nominal step, s (default: each creature's for its size, as gaitforge plan)")
     ap.add_argument("--integrator", default=PlanSettings.integrator)
     ap.add_argument("--slide", action="store_true", help="as gaitforge plan --slide (the first round's rule)")
     ap.add_argument("--no-land-first", action="store_true", help="as gaitforge plan --no-land-first (the first round's)")
@@ -216,7 +218,8 @@ def _write(a, rate, rows: list[dict]) -> str:
                      ", landed end" if a.landed_end else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
     partial = f" (partial: {len(rows)} of {a.count})" if len(rows) < a.count else ""
-    return write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {a.hm} s, {a.integrator} integrator{rules}"
+    step = f"{a.hm} s" if a.hm else "each creature's step for its size"
+    return write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {step}, {a.integrator} integrator{rules}"
                  f"{partial}", rows, COLUMNS, notes)
 
 

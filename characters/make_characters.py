@@ -29,7 +29,7 @@ def finger_runner():
         sk.segment(f"{side}_lower", f"{side}_upper", f"{side}_knee", length=0.25, mass=0.3, kind="knee",
                    lower=0.0, upper=2.6, effort=tau, velocity=30.0, damping=0.01, contact=f"{side}_tip")
     init = {"left_hip": -0.35, "left_knee": 0.7, "right_hip": -0.35, "right_knee": 0.7}
-    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4))
+    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02))
 
 
 def _quadruped(name, *, body_m, body_size, leg_len, leg_m, neck, head_m, tail, tau_hip, tau_knee,
@@ -71,7 +71,7 @@ def canine():
     """A medium dog, 25 kg: body, head, tail, four 2-segment legs = 11 links, 4 contacts."""
     sk = _quadruped("canine", body_m=16.0, body_size=(0.60, 0.22, 0.20), leg_len=(0.25, 0.25), leg_m=(1.2, 0.5),
                     neck=[(0.30, 2.5, 30.0)], head_m=None, tail=(0.30, 0.3, 5.0), tau_hip=60.0, tau_knee=60.0)
-    return sk.build(initial=_crouch(0.3), planning=PlanningDefaults(height_band=0.4))
+    return sk.build(initial=_crouch(0.3), planning=PlanningDefaults(height_band=0.4, hm=0.02))
 
 
 def giraffe():
@@ -81,7 +81,7 @@ def giraffe():
                     head_m=None, tail=(0.70, 2.0, 60.0), tau_hip=3000.0, tau_knee=3000.0)
     # reaches within Froude 0.2, not the default 0.4: at 0.4 its 8 m does not converge, at 0.3 only in the
     # last-resort cap stage (bench/NOTES.md, twelfth session)
-    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4, max_froude=0.2))
+    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4, hm=0.02, max_froude=0.2))
 
 
 def humanoid():
@@ -103,7 +103,7 @@ def humanoid():
                    kind="knee", effort=300.0, velocity=15.0, contact=f"{side}_foot")
     init = {"left_hip": -0.25, "left_knee": 0.45, "right_hip": -0.25, "right_knee": 0.45,
             "left_elbow": -0.6, "right_elbow": -0.6, "waist": 0.1}
-    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4))
+    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02))
 
 
 XM430_KG = 0.082           # ROBOTIS e-Manual: XM430-W350 mass

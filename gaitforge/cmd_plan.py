@@ -7,9 +7,9 @@ from pathlib import Path
 
 from gaitforge import exitcodes
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
-from planner.plan import REPLAYED_FROUDE, plan, reach_nodes
+from planner.plan import REPLAYED_FROUDE, body_step, plan, reach_nodes
 from planner.settings import PlanSettings
-from planner.step_accuracy import finer_step
+from planner.step_accuracy import METHOD_STEP, finer_step
 from planner.transcription import TRANSCRIPTIONS
 from planner.trajectory import Trajectory, TrajectoryFileError
 from urdf_io import MorphologyError, load_character
@@ -29,7 +29,9 @@ def register(sub) -> None:
     p.add_argument("--speed", type=float, help="cycle: average forward speed, m/s (default 1)")
     p.add_argument("--period", type=float, help="cycle: fixed period in s (default: free within the h band)")
     p.add_argument("--nodes", type=int, help="number of intervals N (default 150 for reach, 40 for cycle)")
-    p.add_argument("--hm", type=float, help="master time step, s (default 0.02)")
+    p.add_argument("--hm", type=float, help="master time step, s (default: the character file's, else 0.02 for "
+                   "a body whose base stands 0.4 m or more above its feet, less for a smaller one, as the square "
+                   "root of its size)")
     p.add_argument("--mu", type=float, help="friction coefficient (default from the character, 5)")
     p.add_argument("--plane", choices=["sagittal", "3d"], help="sagittal-plane restriction or full 3d")
     p.add_argument("--height-band", type=float, help="base height kept within +- this of the initial pose, m")
@@ -135,16 +137,19 @@ def settings_from_args(m, args) -> PlanSettings:
         distance = math.hypot(*goal)
     heading = getattr(args, "heading", None)
     turn = getattr(args, "turn_rate", None)
+    mode = args.plane or d.plane
+    terrain = terrain_of(m, getattr(args, "terrain", None))
+    hm = args.hm if args.hm is not None else d.hm if d.hm is not None else body_step(m, mode, terrain)
     return PlanSettings(
         task="cycle" if cycle else "reach",
         heading=math.radians(heading) if heading is not None else None, goal=goal,
         turn_rate=math.radians(turn) if turn is not None else 0.0,
         distance=distance,
         speed=args.speed if args.speed is not None else d.speed,
-        period=args.period, nodes=nodes, hm=args.hm if args.hm is not None else d.hm,
+        period=args.period, nodes=nodes, hm=hm,
         mu=args.mu if args.mu is not None else d.mu,
         friction_directions=args.friction_directions if args.friction_directions is not None else d.friction_directions,
-        mode=args.plane or d.plane,
+        mode=mode,
         height_band=args.height_band if args.height_band is not None else d.height_band,
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
@@ -157,7 +162,7 @@ def settings_from_args(m, args) -> PlanSettings:
         effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
-        terrain=terrain_of(m, getattr(args, "terrain", None))).validate()
+        terrain=terrain).validate()
 
 
 MAX_AUTO_NODES = 2000   # the most nodes the speed limit may add unasked (a 40 s horizon at 20 ms)
@@ -322,6 +327,9 @@ def run(args) -> int:
         smap = load_servo_map(args.servos)
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)
     s = settings_from_args(m, args)
+    if args.hm is None and m.planning.hm is None and not args.quiet and s.hm < METHOD_STEP:
+        print(f"  step {s.hm * 1e3:g} ms for a body this size (20 ms from a 0.4 m length scale up; --hm, or hm in "
+              "the character file's [planning], to choose)", file=sys.stderr)
     s = fit_speed_limit(m, s, args)
     if smap is not None:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()

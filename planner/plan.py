@@ -18,6 +18,7 @@ from planner.ipopt import StopOnSignal, solve
 from planner.nlp import NLP, build_nlp, characteristic_length, initial_pose, min_duration, reach_length
 from planner.residuals import TOLERANCES, compute_residuals
 from planner.settings import PlanSettings
+from planner.step_accuracy import nominal_step
 from planner.terrain import frame_components, world_forces
 from planner.trajectory import Trajectory
 from urdf_io.morphology import Morphology
@@ -264,6 +265,14 @@ FROUDE_NODE_MARGIN = 1.1   # nodes for a speed limit: its shortest horizon x thi
 def nodes_for_duration(s: PlanSettings, duration: float) -> int:
     """Nodes of at most hm x h_max seconds that span ``duration`` s with FROUDE_NODE_MARGIN to spare."""
     return int(math.ceil(duration * FROUDE_NODE_MARGIN / (s.hm * s.h_max)))
+
+
+def body_step(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
+    """The nominal step (s) for ``m`` when its character file gives none: ``nominal_step`` of its length
+    scale (base height above the lowest contact at the initial pose), 20 ms from 0.4 m up."""
+    dyn = get_dynamics(m, mode)
+    pose = initial_pose(m, dyn) if terrain is None else initial_pose(m, dyn, terrain)
+    return nominal_step(characteristic_length(m, dyn, pose))
 
 
 def reach_nodes(m: Morphology, s: PlanSettings) -> int:

@@ -26,6 +26,19 @@ from planner.trajectory import Trajectory
 TARGET_MEDIAN = 1e-3     # rad: median joint error per step the transcription should reach (issue 11)
 TARGET_P90 = 1e-2        # rad: its 90th percentile
 STEP_ORDER = 4           # a step's error is taken to fall at least as fast as h^STEP_ORDER (radau3: ~h^5-6)
+METHOD_STEP = 0.02       # s: the method's nominal step, for bodies of length scale METHOD_LENGTH and up
+METHOD_LENGTH = 0.4      # m
+
+
+def nominal_step(length: float) -> float:
+    """The nominal step (s) for a body of length scale ``length`` (m): the method's 20 ms from 0.4 m up,
+    shorter as sqrt(length / 0.4 m) below (a body's motions quicken as sqrt(g / L): its limbs swing, and
+    its torques accelerate them, faster), rounded down to 0.5 ms. At 20 ms a 0.1 m creature's plans missed
+    their own next node by 0.1 rad at the 90th percentile; at 10 ms by 2e-4 (bench/NOTES.md, 13th session)."""
+    if not (math.isfinite(length) and length > 0):
+        raise ValueError(f"length scale must be a positive number of metres, got {length!r}")
+    h = METHOD_STEP * min(1.0, math.sqrt(length / METHOD_LENGTH))
+    return max(5e-4, math.floor(h / 5e-4 + 1e-9) * 5e-4)
 
 
 def finer_step(median: float, p90: float, hm: float, nodes: int, *, order: float = STEP_ORDER,

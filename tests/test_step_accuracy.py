@@ -157,3 +157,48 @@ def test_finer_step_keeps_the_horizon_and_shrinks_with_the_error():
     h2, _ = finer_step(1.3e-3, 3.0e-1, 0.02, 60)
     assert h2 < h                                                    # a larger error asks for a finer step
     assert finer_step(1.0, 10.0, 0.001, 10)[0] == 5e-4               # never below half a millisecond
+
+
+def test_nominal_step_is_the_methods_for_big_bodies_and_shrinks_as_the_root_of_size():
+    from planner.step_accuracy import METHOD_STEP, nominal_step
+
+    assert nominal_step(0.4) == nominal_step(1.9) == METHOD_STEP == 0.02
+    assert nominal_step(0.1) == pytest.approx(0.01)            # 0.02 sqrt(1/4)
+    assert nominal_step(0.09) == pytest.approx(0.009)          # 0.0095, rounded down to 0.5 ms
+    assert nominal_step(0.025) == pytest.approx(0.005)
+    assert nominal_step(1e-9) == 5e-4                            # never below 0.5 ms
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="length scale"):
+            nominal_step(bad)
+
+
+def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
+    """A hopper a quarter the test hopper's size plans at ~10 ms from the command line (the test hopper
+    at the method's 20 ms); a step in its file, or --hm, wins; the writer leaves an unset step out."""
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from planner.plan import body_step
+    from urdf_io import load_character, write_character
+
+    from urdf_io.morphology import PlanningDefaults
+    from urdf_io.skeleton import Skeleton
+
+    assert body_step(hopper()) == 0.02
+    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
+    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
+    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
+    m = sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
+    assert m.planning.hm is None
+    toml = write_character(m, tmp_path / "h", "tiny")
+    assert "hm =" not in toml.read_text()
+    m = load_character(toml)
+    assert m.planning.hm is None
+    h = body_step(m)
+    assert 0.005 < h < 0.02            # its base stands less than 0.4 m above its foot
+    ap = build_parser()
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml)])).hm == h
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml), "--hm", "0.02"])).hm == 0.02
+    toml.write_text(toml.read_text().replace("[planning]", "[planning]\nhm = 0.015", 1))
+    m2 = load_character(toml)
+    assert m2.planning.hm == 0.015 and settings_from_args(m2, ap.parse_args(["plan", str(toml)])).hm == 0.015
+    assert load_character("finger_runner").planning.hm == 0.02        # the bundled files keep the method's step

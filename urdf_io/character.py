@@ -19,7 +19,8 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     base_pitch = 0.0                     # rad
     [planning]
     plane = "sagittal"; height_band = 0.4; mu = 5.0; distance = 8.0; speed = 1.0
-    nodes = 150; hm = 0.02; friction_directions = 10
+    nodes = 150; hm = 0.02; friction_directions = 10   # hm s; without it 20 ms for a body whose base stands
+                                         # 0.4 m or more above its feet, less for a smaller one (sqrt of the size)
     max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)

@@ -72,7 +72,7 @@ class PlanningDefaults:
     """Planning defaults from the character file; the command line overrides them. ``plane``
     sagittal | 3d; ``height_band`` m about the initial base height; ``mu`` friction coefficient;
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
-    scaled ``hm``); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
+    scaled ``hm``; None: from the body's size, 20 ms from a 0.4 m length scale up, planner.plan.body_step); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
     the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
     body weights per second (0: no limit); ``load_share`` each contact's least share of an equal split of
     the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
@@ -84,7 +84,7 @@ class PlanningDefaults:
     distance: float = 8.0
     speed: float = 1.0
     nodes: int = 150
-    hm: float = 0.02
+    hm: float | None = None            # s; None: from the body's size (planner.plan.body_step)
     friction_directions: int = 10
     max_grf: float = 3.0               # body weights: peak normal force of any one contact
     max_loading_rate: float = 60.0     # body weights per second: how fast it may change (0: no limit)

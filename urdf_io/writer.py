@@ -146,7 +146,8 @@ def character_toml(m: Morphology, urdf_name: str) -> str:
     p = m.planning
     for k in ("plane", "height_band", "mu", "distance", "speed", "nodes", "hm", "friction_directions", "max_grf",
               "max_loading_rate", "load_share", "max_froude"):
-        lines.append(f"{k} = {_toml_value(getattr(p, k))}")
+        if getattr(p, k) is not None:       # hm None: from the body's size, so left out
+            lines.append(f"{k} = {_toml_value(getattr(p, k))}")
     if p.terrain:
         lines.append("terrain = { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in p.terrain) + " }")
     return "\n".join(lines) + "\n"
