@@ -22,7 +22,7 @@ import numpy as np
 
 from bench.common import RESULTS, write
 from planner.errors import PlannerInputError
-from planner.plan import body_step, plan
+from planner.plan import body_step, plan, plan_to_step_target
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -108,7 +108,7 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
             row = {"creature": m.name, **info, "distance_m": dist, "hm_s": h, "dof": m.n_joints + 3}
             t0 = time.perf_counter()
             try:
-                r = plan(m, PlanSettings(nodes=nodes, hm=h, distance=dist, integrator=integrator, no_slide=no_slide,
+                r = (plan if hm is not None else plan_to_step_target)(m, PlanSettings(nodes=nodes, hm=h, distance=dist, integrator=integrator, no_slide=no_slide,
                                          contact_at_start=land_first, energy_stage=energy,
                                          max_loading_rate=max_loading_rate, mode=mode,
                                          standing_start=standing_start, landed_end=landed_end), folder / "plan",

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from gaitforge import exitcodes
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
-from planner.plan import REPLAYED_FROUDE, body_step, plan, reach_nodes
+from planner.plan import REPLAYED_FROUDE, body_step, plan, plan_to_step_target, reach_nodes
 from planner.settings import PlanSettings
 from planner.step_accuracy import METHOD_STEP, finer_step
 from planner.transcription import TRANSCRIPTIONS
@@ -335,7 +335,8 @@ def run(args) -> int:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name
     warm = Trajectory.load(args.warm_start) if args.warm_start else None
-    r = plan(m, s, out, warm_start=warm, quiet=args.quiet)
+    chosen = args.hm is not None or m.planning.hm is not None     # else the step is ours: refined if too coarse
+    r = (plan if chosen else plan_to_step_target)(m, s, out, warm_start=warm, quiet=args.quiet)
     rep = r.report
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
@@ -357,6 +358,12 @@ def run(args) -> int:
         print(f"  each step against continuous time: joint error median {acc['median']:.1e}, 90% {acc['p90']:.1e}, "
               f"worst {acc['max']:.1e} rad ({'within' if rep['step_accuracy']['meets_target'] else 'OUTSIDE'} "
               "the 1e-3 / 1e-2 rad target)")
+        first = rep.get("step_refined_from")
+        if first:
+            print(f"  planned again at a finer step: the first plan, {first['nodes']} nodes of {first['hm'] * 1e3:g} ms "
+                  f"({first['iterations']} iterations, {first['wall_s']:.1f} s), missed the target at "
+                  f"{first['joint_error_rad']['p90']:.1e} rad (90%)")
+        s = s.with_(hm=rep["settings"]["hm"], nodes=rep["settings"]["requested_nodes"]) if first else s
         finer = finer_step(acc["median"], acc["p90"], s.hm, s.nodes)
         if finer is not None:
             print(f"  the step is too coarse for this body's motion: replan with --hm {finer[0]:g} --nodes {finer[1]} "

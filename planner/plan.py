@@ -18,7 +18,7 @@ from planner.ipopt import StopOnSignal, solve
 from planner.nlp import NLP, build_nlp, characteristic_length, initial_pose, min_duration, reach_length
 from planner.residuals import TOLERANCES, compute_residuals
 from planner.settings import PlanSettings
-from planner.step_accuracy import nominal_step
+from planner.step_accuracy import finer_step, nominal_step
 from planner.terrain import frame_components, world_forces
 from planner.trajectory import Trajectory
 from urdf_io.morphology import Morphology
@@ -517,6 +517,51 @@ def _breaks_a_residual(before, after) -> bool:
     """True when ``after`` fails a residual tolerance that ``before`` meets."""
     ok_after = after.within_tolerance()
     return any(ok and not ok_after[k] for k, ok in before.within_tolerance().items())
+
+
+PLAN_FILES = ("trajectory.npz", "gains.npz", "report.json", "solver.log")
+
+
+def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
+                        warm_start: Trajectory | None = None, quiet: bool = False) -> PlanResult:
+    """``plan``; then, when a converged plan's steps miss the continuous-time target (a body whose
+    limbs are quicker than its nominal step), plan once more at the step ``finer_step`` gives, over the
+    same horizon, warm-started from the first plan. The second plan replaces the first only when it
+    converges; its report.json has ``step_refined_from`` (the first plan's hm, nodes and step error)."""
+    r = plan(m, s, out_dir, warm_start=warm_start, quiet=quiet)
+    acc = (r.report.get("step_accuracy") or {})
+    err = acc.get("joint_error_rad")
+    if not r.converged or r.interrupted or not err or acc.get("meets_target", True):
+        return r
+    finer = finer_step(err["median"], err["p90"], s.hm, s.nodes)
+    if finer is None:
+        return r
+    hm, nodes = finer
+    _log(f"  the step is too coarse for this body's motion (joint error per step median {err['median']:.1e}, "
+         f"90% {err['p90']:.1e} rad): planning again at {hm * 1e3:g} ms, {nodes} nodes, from this plan", quiet)
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="gaitforge-refine-") as tmp:
+        r2 = plan(m, s.with_(hm=hm, nodes=nodes).validate(), Path(tmp) if out_dir is not None else None,
+                  warm_start=r.trajectory, quiet=quiet)
+        if not r2.converged:
+            _log(f"  the finer plan did not converge ({r2.status}): the first plan is kept", quiet)
+            return r
+        r2.report["step_refined_from"] = {"hm": s.hm, "nodes": s.nodes, "joint_error_rad": err,
+                                          "iterations": r.report["iterations"], "wall_s": r.report["wall_s"]["total"]}
+        if out_dir is None:
+            return replace(r2, report=r2.report)
+        out = Path(out_dir)
+        (Path(tmp) / "report.json").write_text(json.dumps(_strict_json(r2.report), indent=2, default=_json_default,
+                                                          allow_nan=False))
+        for name in PLAN_FILES:
+            if (Path(tmp) / name).exists():
+                shutil.copyfile(Path(tmp) / name, out / (name + ".part"))
+        for name in PLAN_FILES:
+            if (out / (name + ".part")).exists():
+                (out / (name + ".part")).replace(out / name)
+        return replace(r2, out_dir=out)
 
 
 def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:

@@ -172,6 +172,17 @@ def test_nominal_step_is_the_methods_for_big_bodies_and_shrinks_as_the_root_of_s
             nominal_step(bad)
 
 
+def _tiny_hopper():
+    """The test hopper at a quarter of its size (5 cm segments, 0.1 kg body): length scale ~0.09 m."""
+    from urdf_io.morphology import PlanningDefaults
+    from urdf_io.skeleton import Skeleton
+
+    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
+    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
+    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
+    return sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
+
+
 def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
     """A hopper a quarter the test hopper's size plans at ~10 ms from the command line (the test hopper
     at the method's 20 ms); a step in its file, or --hm, wins; the writer leaves an unset step out."""
@@ -180,14 +191,8 @@ def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
     from planner.plan import body_step
     from urdf_io import load_character, write_character
 
-    from urdf_io.morphology import PlanningDefaults
-    from urdf_io.skeleton import Skeleton
-
     assert body_step(hopper()) == 0.02
-    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
-    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
-    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
-    m = sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
+    m = _tiny_hopper()
     assert m.planning.hm is None
     toml = write_character(m, tmp_path / "h", "tiny")
     assert "hm =" not in toml.read_text()
@@ -202,3 +207,25 @@ def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
     m2 = load_character(toml)
     assert m2.planning.hm == 0.015 and settings_from_args(m2, ap.parse_args(["plan", str(toml)])).hm == 0.015
     assert load_character("finger_runner").planning.hm == 0.02        # the bundled files keep the method's step
+
+
+def test_a_plan_whose_steps_miss_the_target_is_planned_again_at_a_finer_step(tmp_path):
+    """A real solve: the tiny hopper at 30 ms misses the 1e-2 rad target (p90 ~3e-2); the second plan,
+    over the same horizon at the step finer_step gives and warm-started from the first, meets it, and
+    its files replace the first's."""
+    from planner.plan import plan_to_step_target
+    from planner.settings import PlanSettings
+    from planner.step_accuracy import TARGET_P90
+    from planner.trajectory import Trajectory
+
+    r = plan_to_step_target(_tiny_hopper(), PlanSettings(nodes=24, hm=0.03, distance=0.2), tmp_path, quiet=True)
+    first = r.report.get("step_refined_from")
+    assert first is not None, "the 30 ms plan met the step target: nothing to refine (the test needs a coarser step)"
+    assert (first["hm"], first["nodes"]) == (0.03, 24) and first["joint_error_rad"]["p90"] > TARGET_P90
+    assert r.converged and r.report["step_accuracy"]["meets_target"]
+    hm, n = r.report["settings"]["hm"], r.report["settings"]["requested_nodes"]
+    assert hm < 0.03 and n > 24 and n * hm == pytest.approx(24 * 0.03, rel=0.05)     # the same horizon
+    saved = json.loads((tmp_path / "report.json").read_text())
+    assert saved["step_refined_from"]["nodes"] == 24 and saved["settings"]["hm"] == hm
+    assert len(Trajectory.load(tmp_path / "trajectory.npz").t) == n + 1 and (tmp_path / "gains.npz").exists()
+    assert not list(tmp_path.glob("*.part"))
