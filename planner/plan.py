@@ -528,6 +528,7 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
     limbs are quicker than its nominal step), plan once more at the step ``finer_step`` gives, over the
     same horizon, warm-started from the first plan. The second plan replaces the first only when it
     converges; its report.json has ``step_refined_from`` (the first plan's hm, nodes and step error)."""
+    t0 = time.monotonic()
     r = plan(m, s, out_dir, warm_start=warm_start, quiet=quiet)
     acc = (r.report.get("step_accuracy") or {})
     err = acc.get("joint_error_rad")
@@ -537,13 +538,16 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
     if finer is None:
         return r
     hm, nodes = finer
+    left = None if s.max_time is None else s.max_time - (time.monotonic() - t0)    # --max-time covers both
+    if left is not None and left <= 0:
+        return r
     _log(f"  the step is too coarse for this body's motion (joint error per step median {err['median']:.1e}, "
          f"90% {err['p90']:.1e} rad): planning again at {hm * 1e3:g} ms, {nodes} nodes, from this plan", quiet)
     import shutil
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="gaitforge-refine-") as tmp:
-        r2 = plan(m, s.with_(hm=hm, nodes=nodes).validate(), Path(tmp) if out_dir is not None else None,
+        r2 = plan(m, s.with_(hm=hm, nodes=nodes, max_time=left).validate(), Path(tmp) if out_dir is not None else None,
                   warm_start=r.trajectory, quiet=quiet)
         if not r2.converged:
             _log(f"  the finer plan did not converge ({r2.status}): the first plan is kept", quiet)
@@ -551,7 +555,7 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
         r2.report["step_refined_from"] = {"hm": s.hm, "nodes": s.nodes, "joint_error_rad": err,
                                           "iterations": r.report["iterations"], "wall_s": r.report["wall_s"]["total"]}
         if out_dir is None:
-            return replace(r2, report=r2.report)
+            return r2
         out = Path(out_dir)
         (Path(tmp) / "report.json").write_text(json.dumps(_strict_json(r2.report), indent=2, default=_json_default,
                                                           allow_nan=False))
