@@ -229,3 +229,24 @@ def test_a_plan_whose_steps_miss_the_target_is_planned_again_at_a_finer_step(tmp
     assert saved["step_refined_from"]["nodes"] == 24 and saved["settings"]["hm"] == hm
     assert len(Trajectory.load(tmp_path / "trajectory.npz").t) == n + 1 and (tmp_path / "gains.npz").exists()
     assert not list(tmp_path.glob("*.part"))
+
+
+def test_gaitforge_plan_says_when_it_planned_again_at_a_finer_step(tmp_path, monkeypatch, capsys):
+    """The command line's path: a body whose own step (patched to 30 ms here) is too coarse is planned
+    again, and the summary names the first plan's step and error; with --hm the user's step is kept."""
+    import gaitforge.cmd_plan as cmd_plan
+    from gaitforge.cli import main
+    from urdf_io import write_character
+
+    toml = write_character(_tiny_hopper(), tmp_path / "c", "tiny")
+    monkeypatch.setattr(cmd_plan, "body_step", lambda *a, **k: 0.03)
+    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--quiet", "--out", str(tmp_path / "p")])
+    out = capsys.readouterr().out
+    assert rc == 0 and "planned again at a finer step: the first plan, 24 nodes of 30 ms" in out
+    assert "within the 1e-3 / 1e-2 rad target" in out and "replan with --hm" not in out
+    assert json.loads((tmp_path / "p" / "report.json").read_text())["step_refined_from"]["hm"] == 0.03
+    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--hm", "0.03", "--quiet",
+               "--out", str(tmp_path / "q")])
+    out = capsys.readouterr().out
+    assert "planned again" not in out and "replan with --hm" in out
+    assert "step_refined_from" not in json.loads((tmp_path / "q" / "report.json").read_text())
