@@ -327,7 +327,8 @@ def run(args) -> int:
         smap = load_servo_map(args.servos)
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)
     s = settings_from_args(m, args)
-    if args.hm is None and m.planning.hm is None and not args.quiet and s.hm < METHOD_STEP:
+    own_step = args.hm is None and m.planning.hm is None     # the step is ours: for the body's size, refined if too coarse
+    if own_step and not args.quiet and s.hm < METHOD_STEP:
         print(f"  step {s.hm * 1e3:g} ms for a body this size (20 ms from a 0.4 m length scale up; --hm, or hm in "
               "the character file's [planning], to choose)", file=sys.stderr)
     s = fit_speed_limit(m, s, args)
@@ -335,8 +336,7 @@ def run(args) -> int:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name
     warm = Trajectory.load(args.warm_start) if args.warm_start else None
-    chosen = args.hm is not None or m.planning.hm is not None     # else the step is ours: refined if too coarse
-    r = (plan if chosen else plan_to_step_target)(m, s, out, warm_start=warm, quiet=args.quiet)
+    r = (plan_to_step_target if own_step else plan)(m, s, out, warm_start=warm, quiet=args.quiet)
     rep = r.report
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
@@ -363,8 +363,7 @@ def run(args) -> int:
             print(f"  planned again at a finer step: the first plan, {first['nodes']} nodes of {first['hm'] * 1e3:g} ms "
                   f"({first['iterations']} iterations, {first['wall_s']:.1f} s), missed the target at "
                   f"{first['joint_error_rad']['p90']:.1e} rad (90%)")
-        s = s.with_(hm=rep["settings"]["hm"], nodes=rep["settings"]["requested_nodes"]) if first else s
-        finer = finer_step(acc["median"], acc["p90"], s.hm, s.nodes)
+        finer = finer_step(acc["median"], acc["p90"], rep["settings"]["hm"], rep["settings"]["requested_nodes"])
         if finer is not None:
             print(f"  the step is too coarse for this body's motion: replan with --hm {finer[0]:g} --nodes {finer[1]} "
                   "(the same horizon; the error falls about as the step to the 4th power or faster)")
