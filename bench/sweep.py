@@ -21,8 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, write
+from planner.dynamics import get_dynamics
 from planner.errors import PlannerInputError
-from planner.plan import body_step, plan, plan_to_step_target
+from planner.nlp import METHOD_BAND, characteristic_length, initial_pose
+from planner.plan import body_band, body_step, plan, plan_to_step_target
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -82,57 +84,112 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
-        done: dict[str, dict] | None = None, on_row=None) -> list[dict]:
-    """Plan (and verify) ``count`` random creatures; rows of ``done`` (by creature name, from an earlier run
-    of the same settings) are kept instead of planned again, and ``on_row(rows)`` is called after each new
-    row, so an interrupted sweep loses at most the creature it was planning."""
+        done: dict[str, dict] | None = None, on_row=None, overrides: dict | None = None,
+        band_per_length: float | None = None, only: set[int] | None = None, jobs: int = 1) -> list[dict]:
+    """Plan (and verify) ``count`` random creatures (``only``: those indices of them); rows of ``done`` (by
+    creature name, from an earlier run of the same settings) are kept instead of planned again, and
+    ``on_row(rows)`` is called after each new row, so an interrupted sweep loses at most the creatures it
+    was planning. ``overrides``: PlanSettings fields set on every plan (a lever to measure);
+    ``band_per_length``: the base height band as this share of each creature's length scale (at most the
+    method's 0.4 m; None: planner.plan.body_band, as gaitforge plan). ``jobs`` > 1 plans that many creatures at once, each in its own process (one BLAS
+    thread each)."""
+    config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
+                  land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
+                  standing_start=standing_start, landed_end=landed_end, overrides=dict(overrides or {}),
+                  band_per_length=band_per_length)
     rng = np.random.default_rng(seed)
-    rows = []
-    done = done or {}
+    names = [random_creature(rng, i)[0].name for i in range(count)]   # the stream as drawn, creature by creature
+    todo = [i for i in range(count) if (only is None or i in only) and names[i] not in (done or {})]
+    rows = {i: done[names[i]] for i in range(count) if (only is None or i in only) and names[i] in (done or {})}
+
+    def finished(i, row):
+        rows[i] = row
+        _print_row(row)
+        if on_row is not None:
+            on_row([rows[k] for k in sorted(rows)])
+
+    if jobs <= 1:
+        for i in todo:
+            finished(i, plan_creature(i, config))
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_one_thread) as pool:
+            futures = {pool.submit(plan_creature, i, config): i for i in todo}
+            for f in as_completed(futures):
+                finished(futures[f], f.result())
+    return [rows[k] for k in sorted(rows)]
+
+
+def _one_thread() -> None:
+    """A worker process's BLAS and OpenMP threads: one (set before IPOPT's MUMPS is loaded). Two plans
+    on two cores with the default threads each ran 10% slower than with one (fourteenth session)."""
+    import os
+
+    for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = "1"
+
+
+def plan_creature(i: int, config: dict) -> dict:
+    """Draw creature ``i`` of the seed's stream, write and load it as a user's files, plan and verify it:
+    its results row."""
+    rng = np.random.default_rng(config["seed"])
+    for j in range(i + 1):
+        m0, info = random_creature(rng, j)
+    mode, hm = config["mode"], config["hm"]
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / m0.name
+        toml = write_character(m0, folder, m0.name)
+        m = load_character(toml)
+        h = hm if hm is not None else body_step(m, mode)     # as gaitforge plan: the step for its size
+        T = config["nodes"] * h * 0.9
+        dist = round(0.8 * T * math.sqrt(0.5 * 9.81 * info["leg_m"]), 2)
+        row = {"creature": m.name, **info, "distance_m": dist, "hm_s": h, "dof": m.n_joints + 3}
+        t0 = time.perf_counter()
+        try:
+            s = PlanSettings(nodes=config["nodes"], hm=h, distance=dist, integrator=config["integrator"],
+                             no_slide=config["no_slide"], contact_at_start=config["land_first"],
+                             energy_stage=config["energy"], max_loading_rate=config["max_loading_rate"], mode=mode,
+                             standing_start=config["standing_start"], landed_end=config["landed_end"])
+            if config["band_per_length"] is not None:
+                dyn = get_dynamics(m, mode)
+                L = characteristic_length(m, dyn, initial_pose(m, dyn))
+                s = s.with_(height_band=min(METHOD_BAND, config["band_per_length"] * L))
+            else:                                            # as gaitforge plan: the band for its size
+                s = s.with_(height_band=body_band(m, mode))
+            s = s.with_(**config["overrides"]).validate()
+            r = (plan if hm is not None else plan_to_step_target)(m, s, folder / "plan", quiet=True)
+            row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
+                       solve_s=time.perf_counter() - t0,
+                       step_err_p90=r.report["step_accuracy"]["joint_error_rad"]["p90"],
+                       peak_grf_bw=r.report["loads"]["peak_normal_bw"],
+                       airborne=r.report["loads"]["airborne_fraction"])
+            if not r.converged:
+                bad = [k for k, ok in r.report["within_tolerance"].items() if not ok]
+                row["cause"] = r.status if not bad else "residual: " + ",".join(bad)
+            elif config["verify"] and _can_replay():
+                row.update(_verify(m, folder / "plan"))
+        except PlannerInputError as e:
+            row.update(converged=False, status="refused", cause=f"refused: {e}", solve_s=time.perf_counter() - t0)
+    return row
+
+
+def _can_replay() -> bool:
     try:
         import sim_playback.replay  # noqa: F401  (needs the sim extra)
     except Exception:
-        verify = False
-    with tempfile.TemporaryDirectory() as tmp:
-        for i in range(count):
-            m0, info = random_creature(rng, i)          # always drawn: the random stream stays in step
-            if m0.name in done:
-                rows.append(done[m0.name])
-                continue
-            folder = Path(tmp) / m0.name
-            toml = write_character(m0, folder, m0.name)
-            m = load_character(toml)
-            h = hm if hm is not None else body_step(m, mode)     # as gaitforge plan: the step for its size
-            T = nodes * h * 0.9
-            dist = round(0.8 * T * math.sqrt(0.5 * 9.81 * info["leg_m"]), 2)
-            row = {"creature": m.name, **info, "distance_m": dist, "hm_s": h, "dof": m.n_joints + 3}
-            t0 = time.perf_counter()
-            try:
-                r = (plan if hm is not None else plan_to_step_target)(m, PlanSettings(nodes=nodes, hm=h, distance=dist, integrator=integrator, no_slide=no_slide,
-                                         contact_at_start=land_first, energy_stage=energy,
-                                         max_loading_rate=max_loading_rate, mode=mode,
-                                         standing_start=standing_start, landed_end=landed_end), folder / "plan",
-                         quiet=True)
-                row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
-                           solve_s=time.perf_counter() - t0,
-                           step_err_p90=r.report["step_accuracy"]["joint_error_rad"]["p90"],
-                           peak_grf_bw=r.report["loads"]["peak_normal_bw"],
-                           airborne=r.report["loads"]["airborne_fraction"])
-                if not r.converged:
-                    bad = [k for k, ok in r.report["within_tolerance"].items() if not ok]
-                    row["cause"] = r.status if not bad else "residual: " + ",".join(bad)
-                elif verify:
-                    row.update(_verify(m, folder / "plan"))
-            except PlannerInputError as e:
-                row.update(converged=False, status="refused", cause=f"refused: {e}", solve_s=time.perf_counter() - t0)
-            rows.append(row)
-            print(f"  {m.name}: {info['legs']} legs x {info['segments']} seg, {info['mass_kg']:.2f} kg, {dist} m: "
-                  f"{'converged' if row['converged'] else 'FAILED ' + row.get('cause', '')} "
-                  f"({row['solve_s']:.1f} s){'' if 'verified' not in row else ', verified' if row['verified'] else ', NOT verified: ' + row.get('verify_cause', '')}",
-                  flush=True)
-            if on_row is not None:
-                on_row(rows)
-    return rows
+        return False
+    return True
+
+
+def _print_row(row: dict) -> None:
+    print(f"  {row['creature']}: {row['legs']} legs x {row['segments']} seg, {row['mass_kg']:.2f} kg, "
+          f"{row['distance_m']} m: {'converged' if row['converged'] else 'FAILED ' + row.get('cause', '')} "
+          f"({row['solve_s']:.1f} s){'' if 'verified' not in row else ', verified' if row['verified'] else ', NOT verified: ' + row.get('verify_cause', '')}"
+          + (f" (fell at {row['fell_at_s']:.3f} s: {row['fell_reason']})" if row.get("fell_at_s") is not None else ""),
+          flush=True)
 
 
 def _verify(m, plan_dir: Path) -> dict:
@@ -148,14 +205,16 @@ def _verify(m, plan_dir: Path) -> dict:
         return {"verified": bool(rep.verifies), "verify_cause": ",".join(rep.failed), "control": rep.control,
                 "replay_distance_pct": 100 * rep.replay.distance_ratio, "locally_consistent": rep.locally_consistent,
                 "local_base_err_L": loc.get("base_error_per_L", {}).get("median", float("nan")),
-                "local_joint_err_rad": loc.get("joint_error", {}).get("median", float("nan"))}
+                "local_joint_err_rad": loc.get("joint_error", {}).get("median", float("nan")),
+                "fell_at_s": rep.replay.fell_at, "fell_reason": rep.replay.fell_reason,
+                "contact_agreement": rep.replay.contact_agreement}
     except Exception as e:  # report, never hide
         return {"verified": False, "verify_cause": f"replay error: {e}"}
 
 
 COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "hm_s", "converged", "iterations", "solve_s",
            "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
-           "verify_cause", "cause"]
+           "verify_cause", "fell_at_s", "fell_reason", "cause"]
 
 
 def main(argv=None):
@@ -181,6 +240,13 @@ def main(argv=None):
     land.add_argument("--no-landed-end", dest="landed_end", action="store_false")
     ap.add_argument("--plane", choices=("sagittal", "3d"), default=PlanSettings.mode, help="as gaitforge plan --plane")
     ap.add_argument("--name", default="sweep", help="results file stem under bench/results/")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a PlanSettings field for every plan (a Python literal), e.g. --set landed_end=True; repeatable")
+    ap.add_argument("--band-per-length", type=float, metavar="F",
+                    help="the base height band as F x each creature's length scale, at most 0.4 m (default: the "
+                         "band for its size, as gaitforge plan)")
+    ap.add_argument("--only", metavar="I,J,K-L", help="plan only these creatures of the stream (indices, ranges)")
+    ap.add_argument("--jobs", type=int, default=1, help="plan this many creatures at once (processes)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
@@ -193,9 +259,35 @@ def main(argv=None):
     rows = run(a.count, a.seed, a.nodes, integrator=a.integrator, hm=a.hm, no_slide=not a.slide,
                land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate, mode=a.plane,
                standing_start=a.standing_start, landed_end=a.landed_end, done=done,
-               on_row=lambda rows: _write(a, rate, rows))
+               on_row=lambda rows: _write(a, rate, rows), overrides=_overrides(a.set),
+               band_per_length=a.band_per_length, only=_indices(a.only), jobs=a.jobs)
     print(_write(a, rate, rows))
     return rows
+
+
+def _overrides(items: list[str]) -> dict:
+    import ast
+
+    out = {}
+    for item in items:
+        k, _, v = item.partition("=")
+        if not _ or k.strip() not in PlanSettings.__dataclass_fields__:
+            raise SystemExit(f"--set {item!r}: expected FIELD=VALUE with a PlanSettings field")
+        try:
+            out[k.strip()] = ast.literal_eval(v.strip())
+        except (ValueError, SyntaxError):
+            out[k.strip()] = v.strip()
+    return out
+
+
+def _indices(text: str | None) -> set[int] | None:
+    if not text:
+        return None
+    out: set[int] = set()
+    for part in text.split(","):
+        a_, _, b_ = part.partition("-")
+        out.update(range(int(a_), int(b_ or a_) + 1))
+    return out
 
 
 def _write(a, rate, rows: list[dict]) -> str:
@@ -216,8 +308,11 @@ def _write(a, rate, rows: list[dict]) -> str:
                      ", --no-land-first" if a.no_land_first else "",
                      ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
                      ", landed end" if a.landed_end else "",
-                     f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit"])
-    partial = f" (partial: {len(rows)} of {a.count})" if len(rows) < a.count else ""
+                     f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit",
+                     f", height band {a.band_per_length:g} L" if a.band_per_length else "",
+                     "".join(f", {item}" for item in a.set), f", creatures {a.only}" if a.only else ""])
+    wanted = len(_indices(a.only) or range(a.count))
+    partial = f" (partial: {len(rows)} of {wanted})" if len(rows) < wanted else ""
     step = f"{a.hm} s" if a.hm else "each creature's step for its size"
     return write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {step}, {a.integrator} integrator{rules}"
                  f"{partial}", rows, COLUMNS, notes)

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from gaitforge import exitcodes
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
-from planner.plan import REPLAYED_FROUDE, body_step, plan, plan_to_step_target, reach_nodes
+from planner.nlp import METHOD_BAND
+from planner.plan import REPLAYED_FROUDE, body_band, body_step, plan, plan_to_step_target, reach_nodes
 from planner.settings import PlanSettings
 from planner.step_accuracy import METHOD_STEP, finer_step
 from planner.transcription import TRANSCRIPTIONS
@@ -34,7 +35,9 @@ def register(sub) -> None:
                    "root of its size)")
     p.add_argument("--mu", type=float, help="friction coefficient (default from the character, 5)")
     p.add_argument("--plane", choices=["sagittal", "3d"], help="sagittal-plane restriction or full 3d")
-    p.add_argument("--height-band", type=float, help="base height kept within +- this of the initial pose, m")
+    p.add_argument("--height-band", type=float,
+                   help="base height kept within +- this of the initial pose, m (default: the character file's, else "
+                        "0.4 for a body whose base stands 0.8 m or more above its feet, half that height for a smaller one)")
     p.add_argument("--friction-directions", type=int, help="directions of the polyhedral cone in 3d (default 10)")
     p.add_argument("--pitch-band", type=float, default=0.5,
                    help="base pitch (and roll in 3d) kept within +- this of the start, rad (default 0.5)")
@@ -150,7 +153,8 @@ def settings_from_args(m, args) -> PlanSettings:
         mu=args.mu if args.mu is not None else d.mu,
         friction_directions=args.friction_directions if args.friction_directions is not None else d.friction_directions,
         mode=mode,
-        height_band=args.height_band if args.height_band is not None else d.height_band,
+        height_band=args.height_band if args.height_band is not None else d.height_band if d.height_band is not None
+        else body_band(m, mode, terrain),
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
@@ -331,6 +335,10 @@ def run(args) -> int:
     if own_step and not args.quiet and s.hm < METHOD_STEP:
         print(f"  step {s.hm * 1e3:g} ms for a body this size (20 ms from a 0.4 m length scale up; --hm, or hm in "
               "the character file's [planning], to choose)", file=sys.stderr)
+    if args.height_band is None and m.planning.height_band is None and not args.quiet and s.height_band < METHOD_BAND:
+        print(f"  base height within +-{s.height_band:.3g} m of the start for a body this size (0.4 m from a base "
+              "0.8 m above its feet up; --height-band, or height_band in the character file's [planning], to choose)",
+              file=sys.stderr)
     s = fit_speed_limit(m, s, args)
     if smap is not None:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()

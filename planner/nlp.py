@@ -259,6 +259,18 @@ def characteristic_length(m: Morphology, dyn: Dynamics, q0: np.ndarray) -> float
     return max(0.05, float(q0[dyn.layout.q_names.index("base_z")] - P[2].min()) if P.size else 0.3)
 
 
+METHOD_BAND = 0.4        # m: the method's base height band, for bodies of length scale 0.8 m and up
+BAND_PER_LENGTH = 0.5    # a smaller body's band: this share of its length scale
+
+
+def nominal_band(length: float) -> float:
+    """The base height band (m, +- about the initial height) for a body of length scale ``length`` m:
+    the method's 0.4 m, or half the length scale for a body whose base stands under 0.8 m above its feet.
+    A fixed 0.4 m let a 9 cm creature's body reach the ground (its plans dived onto it at their ends and
+    fell so in MuJoCo; bench/NOTES.md, fourteenth session)."""
+    return min(METHOD_BAND, BAND_PER_LENGTH * float(length))
+
+
 def reach_length(s: PlanSettings) -> float:
     """How far a reach task goes in the plane, m (to its goal point, else its distance)."""
     return math.hypot(*s.goal) if s.goal is not None else s.distance

@@ -15,7 +15,8 @@ from planner.errors import ImpossibleTaskError, PlannerError, WarmStartError
 from planner.gains import Gains
 from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
-from planner.nlp import NLP, build_nlp, characteristic_length, initial_pose, min_duration, reach_length
+from planner.nlp import (NLP, build_nlp, characteristic_length, initial_pose, min_duration, nominal_band,
+                         reach_length)
 from planner.residuals import TOLERANCES, compute_residuals
 from planner.settings import PlanSettings
 from planner.step_accuracy import finer_step, nominal_step
@@ -273,6 +274,14 @@ def body_step(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> flo
     dyn = get_dynamics(m, mode)
     pose = initial_pose(m, dyn) if terrain is None else initial_pose(m, dyn, terrain)
     return nominal_step(characteristic_length(m, dyn, pose))
+
+
+def body_band(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
+    """The base height band (m) for ``m`` when its character file gives none: ``nominal_band`` of its
+    length scale, 0.4 m from a 0.8 m length scale up."""
+    dyn = get_dynamics(m, mode)
+    pose = initial_pose(m, dyn) if terrain is None else initial_pose(m, dyn, terrain)
+    return nominal_band(characteristic_length(m, dyn, pose))
 
 
 def reach_nodes(m: Morphology, s: PlanSettings) -> int:

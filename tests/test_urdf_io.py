@@ -340,7 +340,7 @@ def test_initial_pose_and_planning_defaults(tmp_path):
     m = load_toml(character(tmp_path, _knee_robot(), toml))
     assert close(m.q0_joints(), [-0.2, 0.5])
     assert m.initial_base_height == 0.55 and m.initial_base_pitch == 0.1
-    assert (m.planning.plane, m.planning.mu, m.planning.nodes, m.planning.height_band) == ("3d", 0.7, 40, 0.4)
+    assert (m.planning.plane, m.planning.mu, m.planning.nodes, m.planning.height_band) == ("3d", 0.7, 40, None)
 
 
 # --- guessed contacts --------------------------------------------------------------------------

@@ -18,7 +18,8 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     base_height = 0.12                   # m; default: lowered until the lowest contact touches z = 0
     base_pitch = 0.0                     # rad
     [planning]
-    plane = "sagittal"; height_band = 0.4; mu = 5.0; distance = 8.0; speed = 1.0
+    plane = "sagittal"; height_band = 0.4; mu = 5.0; distance = 8.0; speed = 1.0   # height_band m; without it
+                                         # half the base's height above its feet, at most 0.4 m
     nodes = 150; hm = 0.02; friction_directions = 10   # hm s; without it 20 ms for a body whose base stands
                                          # 0.4 m or more above its feet, less for a smaller one (sqrt of the size)
     max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)

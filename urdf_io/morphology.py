@@ -70,7 +70,8 @@ class Contact:
 @dataclass(frozen=True)
 class PlanningDefaults:
     """Planning defaults from the character file; the command line overrides them. ``plane``
-    sagittal | 3d; ``height_band`` m about the initial base height; ``mu`` friction coefficient;
+    sagittal | 3d; ``height_band`` m about the initial base height (None: from the body's size, half its
+    length scale up to 0.4 m, planner.plan.body_band); ``mu`` friction coefficient;
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
     scaled ``hm``; None: from the body's size, 20 ms from a 0.4 m length scale up, planner.plan.body_step); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
     the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
@@ -79,7 +80,7 @@ class PlanningDefaults:
     sqrt(max_froude g L), L the body's length scale (0: no limit)."""
 
     plane: str = "sagittal"
-    height_band: float = 0.4
+    height_band: float | None = None   # m; None: from the body's size (planner.plan.body_band)
     mu: float = 5.0
     distance: float = 8.0
     speed: float = 1.0
