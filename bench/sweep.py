@@ -6,7 +6,8 @@ through urdf_io like any user's files, and planned with the default settings exc
 (60) and a distance fitted to the creature's size (a Froude number of 0.5 kept for 80% of the horizon).
 Reports the fraction that converge and verify (MuJoCo replay), and the failures by cause.
 
-    .venv/bin/python -m bench.sweep [--count 30] [--seed 0] [--nodes 60] [--plane 3d]
+    .venv/bin/python -m bench.sweep [--count 30] [--seed 0] [--nodes 60] [--plane 3d] [--jobs 2]
+    .venv/bin/python -m bench.sweep --only 0-4,10 --set landed_end=True --name lever   # a lever on five creatures
 """
 from __future__ import annotations
 
@@ -91,8 +92,8 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
     ``on_row(rows)`` is called after each new row, so an interrupted sweep loses at most the creatures it
     was planning. ``overrides``: PlanSettings fields set on every plan (a lever to measure);
     ``band_per_length``: the base height band as this share of each creature's length scale (at most the
-    method's 0.4 m; None: planner.plan.body_band, as gaitforge plan). ``jobs`` > 1 plans that many creatures at once, each in its own process (one BLAS
-    thread each)."""
+    method's 0.4 m; None: planner.plan.body_band, as gaitforge plan). ``jobs`` > 1 plans that many
+    creatures at once, each in its own process (one BLAS thread each)."""
     config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
                   land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
                   standing_start=standing_start, landed_end=landed_end, overrides=dict(overrides or {}),

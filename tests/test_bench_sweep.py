@@ -34,3 +34,18 @@ def test_sweep_run_calls_back_only_for_new_rows():
     calls = []
     rows = sweep.run(count=1, verify=False, done={"creature00": _row("creature00")}, on_row=calls.append)
     assert rows == [_row("creature00")] and calls == []
+
+
+def test_sweep_plans_only_the_chosen_creatures_and_parses_its_levers():
+    """--only picks creatures of the stream by index (the others are drawn, not planned); --set takes
+    PlanSettings fields as Python literals and refuses a field that is not one."""
+    import pytest
+
+    assert sweep._indices("0,3-5,9") == {0, 3, 4, 5, 9} and sweep._indices(None) is None
+    assert sweep._overrides(["landed_end=True", "integrator=backward", "mu=1"]) == {
+        "landed_end": True, "integrator": "backward", "mu": 1}
+    with pytest.raises(SystemExit, match="no_such_field"):
+        sweep._overrides(["no_such_field=1"])
+    calls = []
+    rows = sweep.run(count=3, verify=False, only={1}, done={"creature01": _row("creature01")}, on_row=calls.append)
+    assert rows == [_row("creature01")] and calls == []
