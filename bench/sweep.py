@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, write
-from planner.dynamics import get_dynamics
 from planner.errors import PlannerInputError
-from planner.nlp import METHOD_BAND, characteristic_length, initial_pose
-from planner.plan import body_band, body_step, plan, plan_to_step_target
+from planner.nlp import METHOD_BAND
+from planner.plan import body_band, body_length, body_step, plan, plan_to_step_target
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -155,9 +154,7 @@ def plan_creature(i: int, config: dict) -> dict:
                              energy_stage=config["energy"], max_loading_rate=config["max_loading_rate"], mode=mode,
                              standing_start=config["standing_start"], landed_end=config["landed_end"])
             if config["band_per_length"] is not None:
-                dyn = get_dynamics(m, mode)
-                L = characteristic_length(m, dyn, initial_pose(m, dyn))
-                s = s.with_(height_band=min(METHOD_BAND, config["band_per_length"] * L))
+                s = s.with_(height_band=min(METHOD_BAND, config["band_per_length"] * body_length(m, mode)))
             else:                                            # as gaitforge plan: the band for its size
                 s = s.with_(height_band=body_band(m, mode))
             s = s.with_(**config["overrides"]).validate()

@@ -268,20 +268,23 @@ def nodes_for_duration(s: PlanSettings, duration: float) -> int:
     return int(math.ceil(duration * FROUDE_NODE_MARGIN / (s.hm * s.h_max)))
 
 
-def body_step(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
-    """The nominal step (s) for ``m`` when its character file gives none: ``nominal_step`` of its length
-    scale (base height above the lowest contact at the initial pose), 20 ms from 0.4 m up."""
+def body_length(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
+    """``m``'s length scale, m: its base height above the lowest contact at the initial pose (on ``terrain``)."""
     dyn = get_dynamics(m, mode)
     pose = initial_pose(m, dyn) if terrain is None else initial_pose(m, dyn, terrain)
-    return nominal_step(characteristic_length(m, dyn, pose))
+    return characteristic_length(m, dyn, pose)
+
+
+def body_step(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
+    """The nominal step (s) for ``m`` when its character file gives none: ``nominal_step`` of its length
+    scale (``body_length``), 20 ms from 0.4 m up."""
+    return nominal_step(body_length(m, mode, terrain))
 
 
 def body_band(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> float:
     """The base height band (m) for ``m`` when its character file gives none: ``nominal_band`` of its
-    length scale, 0.4 m from a 0.8 m length scale up."""
-    dyn = get_dynamics(m, mode)
-    pose = initial_pose(m, dyn) if terrain is None else initial_pose(m, dyn, terrain)
-    return nominal_band(characteristic_length(m, dyn, pose))
+    length scale (``body_length``), 0.4 m from a 0.8 m length scale up."""
+    return nominal_band(body_length(m, mode, terrain))
 
 
 def reach_nodes(m: Morphology, s: PlanSettings) -> int:
@@ -289,9 +292,7 @@ def reach_nodes(m: Morphology, s: PlanSettings) -> int:
     shortest horizon is longer than they span."""
     if s.task != "reach" or s.max_froude is None:
         return s.nodes
-    dyn = get_dynamics(m, s.mode)
-    length = characteristic_length(m, dyn, initial_pose(m, dyn, s.terrain))
-    T_min = min_duration(s, length)
+    T_min = min_duration(s, body_length(m, s.mode, s.terrain))
     return s.nodes if T_min <= s.nodes * s.hm * s.h_max else max(s.nodes, nodes_for_duration(s, T_min))
 
 

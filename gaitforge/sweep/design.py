@@ -36,8 +36,8 @@ class Design:
 def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     """The character's planning defaults, overridden by the spec's [plan] (cycle: 40 nodes by default,
     as `gaitforge plan --cycle`; a character file without hm gets the base character's step for its size,
-    planner.plan.body_step, for every design, and without height_band its band, planner.plan.body_band; max_loading_rate 0 is no limit, and none by default with solver
-    fatrop, as on the command line). The contact rules are the settings' defaults, also for a servo
+    planner.plan.body_step, for every design, and one without height_band its band, planner.plan.body_band;
+    max_loading_rate 0 is no limit, and none by default with solver fatrop, as on the command line). The contact rules are the settings' defaults, also for a servo
     vary (`gaitforge plan --servos` keeps the first round's; give them in [plan] to match it)."""
     d = m.planning
     plan = dict(spec.plan)
