@@ -18,6 +18,15 @@ def hopper(plane: str = "sagittal"):
     return sk.build(initial={"knee": 0.5}, planning=PlanningDefaults(plane=plane))
 
 
+def tiny_hopper():
+    """The hopper at a quarter of its size (5 cm segments, 0.1 kg body): length scale ~0.09 m, no planning
+    defaults (the step and the base height band for its size)."""
+    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
+    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
+    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
+    return sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
+
+
 def quad(payload_offset: float = 0.0, payload: float = 0.0):
     """A quadruped with hip abduction (x axis), hip pitch and knee per leg; left-right symmetric unless a
     ``payload`` kg point-like segment hangs from the left front abduction joint ``payload_offset`` m out

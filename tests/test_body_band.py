@@ -5,21 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from plan_support import hopper
+from plan_support import hopper, tiny_hopper
 from planner.nlp import METHOD_BAND, build_nlp, characteristic_length, initial_pose, nominal_band
 from planner.plan import body_band
 from urdf_io import load_character, write_character
-from urdf_io.morphology import PlanningDefaults
-from urdf_io.skeleton import Skeleton
 
 
-def _tiny_hopper():
-    """A hopper whose base stands about 9 cm above its foot (a fixed 0.4 m band would let its body reach the
-    ground)."""
-    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
-    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
-    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
-    return sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
 
 
 def test_nominal_band_is_half_the_length_scale_up_to_the_methods():
@@ -36,7 +27,7 @@ def test_a_character_without_a_band_gets_one_for_its_size(tmp_path):
     from gaitforge.cmd_plan import settings_from_args
     from planner.dynamics import get_dynamics
 
-    m = _tiny_hopper()
+    m = tiny_hopper()
     assert m.planning.height_band is None
     toml = write_character(m, tmp_path / "h", "tiny")
     assert "height_band" not in toml.read_text()
@@ -68,7 +59,7 @@ def test_gaitforge_plan_says_when_the_band_is_the_bodys(tmp_path, capsys, monkey
     import gaitforge.cmd_plan as cmd_plan
     from gaitforge.cli import main
 
-    toml = write_character(_tiny_hopper(), tmp_path / "h", "tiny")
+    toml = write_character(tiny_hopper(), tmp_path / "h", "tiny")
 
     class Stop(Exception):
         pass
@@ -90,7 +81,7 @@ def test_a_design_sweep_takes_the_base_characters_band(tmp_path):
     from gaitforge.sweep.design import base_settings
     from gaitforge.sweep.spec import load_spec
 
-    toml = write_character(_tiny_hopper(), tmp_path / "h", "tiny")
+    toml = write_character(tiny_hopper(), tmp_path / "h", "tiny")
     spec = tmp_path / "sweep.toml"
     spec.write_text(f'character = "{toml}"\n[plan]\ndistance = 0.1\nnodes = 10\n'
                     '[[vary]]\nname = "legs"\nkind = "scale_length"\nlinks = ["thigh", "shin"]\nvalues = [0.9, 1.1]\n')

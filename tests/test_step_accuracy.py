@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from plan_support import hopper, integrated_plan, make_traj
+from plan_support import hopper, integrated_plan, make_traj, tiny_hopper
 from planner.dynamics import GRAVITY, get_dynamics
 from planner.step_accuracy import StepAccuracy, step_errors
 from urdf_io import load_character
@@ -172,15 +172,6 @@ def test_nominal_step_is_the_methods_for_big_bodies_and_shrinks_as_the_root_of_s
             nominal_step(bad)
 
 
-def _tiny_hopper():
-    """The test hopper at a quarter of its size (5 cm segments, 0.1 kg body): length scale ~0.09 m."""
-    from urdf_io.morphology import PlanningDefaults
-    from urdf_io.skeleton import Skeleton
-
-    sk = Skeleton("tiny").base("torso", mass=0.1, size=(0.08, 0.03, 0.02))
-    sk.segment("thigh", "torso", "hip", at=(0.0, 0.0, -0.01), length=0.05, mass=0.02, effort=0.2)
-    sk.segment("shin", "thigh", "knee", length=0.05, mass=0.01, kind="knee", effort=0.2, contact="foot")
-    return sk.build(initial={"knee": 0.5}, planning=PlanningDefaults())
 
 
 def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
@@ -192,7 +183,7 @@ def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
     from urdf_io import load_character, write_character
 
     assert body_step(hopper()) == 0.02
-    m = _tiny_hopper()
+    m = tiny_hopper()
     assert m.planning.hm is None
     toml = write_character(m, tmp_path / "h", "tiny")
     assert "hm =" not in toml.read_text()
@@ -218,7 +209,7 @@ def test_a_plan_whose_steps_miss_the_target_is_planned_again_at_a_finer_step(tmp
     from planner.step_accuracy import TARGET_P90
     from planner.trajectory import Trajectory
 
-    r = plan_to_step_target(_tiny_hopper(), PlanSettings(nodes=24, hm=0.03, distance=0.2), tmp_path, quiet=True)
+    r = plan_to_step_target(tiny_hopper(), PlanSettings(nodes=24, hm=0.03, distance=0.2), tmp_path, quiet=True)
     first = r.report.get("step_refined_from")
     assert first is not None, "the 30 ms plan met the step target: nothing to refine (the test needs a coarser step)"
     assert (first["hm"], first["nodes"]) == (0.03, 24) and first["joint_error_rad"]["p90"] > TARGET_P90
@@ -238,7 +229,7 @@ def test_gaitforge_plan_says_when_it_planned_again_at_a_finer_step(tmp_path, mon
     from gaitforge.cli import main
     from urdf_io import write_character
 
-    toml = write_character(_tiny_hopper(), tmp_path / "c", "tiny")
+    toml = write_character(tiny_hopper(), tmp_path / "c", "tiny")
     monkeypatch.setattr(cmd_plan, "body_step", lambda *a, **k: 0.03)
     rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--quiet", "--out", str(tmp_path / "p")])
     out = capsys.readouterr().out
