@@ -172,8 +172,6 @@ def test_nominal_step_is_the_methods_for_big_bodies_and_shrinks_as_the_root_of_s
             nominal_step(bad)
 
 
-
-
 def test_a_character_without_a_step_gets_one_for_its_size(tmp_path):
     """A hopper a quarter the test hopper's size plans at ~10 ms from the command line (the test hopper
     at the method's 20 ms); a step in its file, or --hm, wins; the writer leaves an unset step out."""
