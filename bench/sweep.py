@@ -85,18 +85,21 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
         done: dict[str, dict] | None = None, on_row=None, overrides: dict | None = None,
-        band_per_length: float | None = None, only: set[int] | None = None, jobs: int = 1) -> list[dict]:
+        band_per_length: float | None = None, only: set[int] | None = None, jobs: int = 1,
+        keep: Path | None = None, control: str | None = None) -> list[dict]:
     """Plan (and verify) ``count`` random creatures (``only``: those indices of them); rows of ``done`` (by
     creature name, from an earlier run of the same settings) are kept instead of planned again, and
     ``on_row(rows)`` is called after each new row, so an interrupted sweep loses at most the creatures it
     was planning. ``overrides``: PlanSettings fields set on every plan (a lever to measure);
     ``band_per_length``: the base height band as this share of each creature's length scale (at most the
     method's 0.4 m; None: planner.plan.body_band, as gaitforge plan). ``jobs`` > 1 plans that many
-    creatures at once, each in its own process (one BLAS thread each)."""
+    creatures at once, each in its own process (one BLAS thread each). ``keep``: copy each creature's
+    files and plan to keep/NAME (to replay them again later); ``control``: the verify's control (None: the
+    plan's feedback law, as gaitforge verify)."""
     config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
                   land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
                   standing_start=standing_start, landed_end=landed_end, overrides=dict(overrides or {}),
-                  band_per_length=band_per_length)
+                  band_per_length=band_per_length, keep=str(keep) if keep else None, control=control)
     rng = np.random.default_rng(seed)
     names = [random_creature(rng, i)[0].name for i in range(count)]   # the stream as drawn, creature by creature
     todo = [i for i in range(count) if (only is None or i in only) and names[i] not in (done or {})]
@@ -168,9 +171,14 @@ def plan_creature(i: int, config: dict) -> dict:
                 bad = [k for k, ok in r.report["within_tolerance"].items() if not ok]
                 row["cause"] = r.status if not bad else "residual: " + ",".join(bad)
             elif config["verify"] and _can_replay():
-                row.update(_verify(m, folder / "plan"))
+                row.update(_verify(m, folder / "plan", config.get("control")))
         except PlannerInputError as e:
             row.update(converged=False, status="refused", cause=f"refused: {e}", solve_s=time.perf_counter() - t0)
+        if config.get("keep"):
+            import shutil
+
+            shutil.copytree(folder, Path(config["keep"]) / m0.name, dirs_exist_ok=True)
+            (Path(config["keep"]) / m0.name / "row.json").write_text(json.dumps(row, indent=1, default=str))
     return row
 
 
@@ -190,29 +198,36 @@ def _print_row(row: dict) -> None:
           flush=True)
 
 
-def _verify(m, plan_dir: Path) -> dict:
+def _verify(m, plan_dir: Path, control: str | None = None) -> dict:
+    from dataclasses import replace
+
     from planner.gains import Gains
     from planner.trajectory import Trajectory, load_report
-    from sim_playback.replay import verify
+    from sim_playback.replay import ReplaySettings, plan_settings, verify
 
     try:
         gains = Gains.load(plan_dir / "gains.npz") if (plan_dir / "gains.npz").exists() else None
-        rep = verify(Trajectory.load(plan_dir / "trajectory.npz"), m, load_report(plan_dir / "trajectory.npz"),
-                     gains=gains)
+        traj, report = Trajectory.load(plan_dir / "trajectory.npz"), load_report(plan_dir / "trajectory.npz")
+        settings = None
+        if control is not None:
+            settings = replace(ReplaySettings(mu=plan_settings(traj, report, m)[1]), control=control)
+        rep = verify(traj, m, report, settings, gains=gains)
         loc = rep.local.summary()
         return {"verified": bool(rep.verifies), "verify_cause": ",".join(rep.failed), "control": rep.control,
                 "replay_distance_pct": 100 * rep.replay.distance_ratio, "locally_consistent": rep.locally_consistent,
                 "local_base_err_L": loc.get("base_error_per_L", {}).get("median", float("nan")),
                 "local_joint_err_rad": loc.get("joint_error", {}).get("median", float("nan")),
                 "fell_at_s": rep.replay.fell_at, "fell_reason": rep.replay.fell_reason,
-                "contact_agreement": rep.replay.contact_agreement}
+                "contact_agreement": rep.replay.contact_agreement,
+                **({"wbc_replay_pct": 100 * rep.replays["wbc"].distance_ratio,
+                    "wbc_fell_at_s": rep.replays["wbc"].fell_at} if "wbc" in rep.replays else {})}
     except Exception as e:  # report, never hide
         return {"verified": False, "verify_cause": f"replay error: {e}"}
 
 
 COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "hm_s", "converged", "iterations", "solve_s",
            "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
-           "verify_cause", "fell_at_s", "fell_reason", "cause"]
+           "verify_cause", "fell_at_s", "fell_reason", "wbc_replay_pct", "wbc_fell_at_s", "cause"]
 
 
 def main(argv=None):
@@ -245,6 +260,9 @@ def main(argv=None):
                          "band for its size, as gaitforge plan)")
     ap.add_argument("--only", metavar="I,J,K-L", help="plan only these creatures of the stream (indices, ranges)")
     ap.add_argument("--jobs", type=int, default=1, help="plan this many creatures at once (processes)")
+    ap.add_argument("--keep", type=Path, metavar="DIR", help="copy each creature's files and plan to DIR/NAME")
+    ap.add_argument("--control", choices=("feedback", "pd", "open-loop", "wbc"),
+                    help="the verify's control (default: each plan's feedback law, as gaitforge verify)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
@@ -258,7 +276,8 @@ def main(argv=None):
                land_first=not a.no_land_first, energy=a.energy, max_loading_rate=rate, mode=a.plane,
                standing_start=a.standing_start, landed_end=a.landed_end, done=done,
                on_row=lambda rows: _write(a, rate, rows), overrides=_overrides(a.set),
-               band_per_length=a.band_per_length, only=_indices(a.only), jobs=a.jobs)
+               band_per_length=a.band_per_length, only=_indices(a.only), jobs=a.jobs, keep=a.keep,
+               control=a.control)
     print(_write(a, rate, rows))
     return rows
 
@@ -297,7 +316,8 @@ def _write(a, rate, rows: list[dict]) -> str:
     if ver:
         nv = sum(r["verified"] for r in ver)
         nl = sum(bool(r.get("locally_consistent")) for r in ver)
-        notes += (f"Verified in MuJoCo under each plan's feedback law (of the converged): {nv}/{len(ver)}.\n"
+        law = f"the {a.control} control" if getattr(a, "control", None) else "each plan's feedback law"
+        notes += (f"Verified in MuJoCo under {law} (of the converged): {nv}/{len(ver)}.\n"
                   f"Locally consistent in MuJoCo (residuals, and replays of 5 plan steps restarted from the plan's own states "
                   f"agree: median base error <= 0.05 L, median joint error <= 0.03 rad): {nl}/{len(ver)}.\n")
     if causes:

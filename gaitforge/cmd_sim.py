@@ -12,7 +12,7 @@ from gaitforge import exitcodes
 from planner.trajectory import Trajectory, TrajectoryFileError, load_report
 from sim_playback.errors import GainsMismatchError, SimPlaybackError
 
-CONTROLS = ("feedback", "pd", "open-loop")   # = sim_playback.control.CONTROLS (that module needs numpy only)
+CONTROLS = ("feedback", "pd", "open-loop", "wbc")   # = sim_playback.control.CONTROLS (that module needs numpy only)
 from urdf_io import MorphologyError, load_character
 
 ERRORS = [(TrajectoryFileError, exitcodes.BAD_INPUT), (MorphologyError, exitcodes.BAD_INPUT),
@@ -48,7 +48,9 @@ def register(sub) -> None:
     p.add_argument("--contact-timeconst", type=float, help="the simulated contacts' time constant, s (MuJoCo solref; "
                    "default 0.002): how soft the ground and feet are")
     p.add_argument("--control", choices=CONTROLS, help="the checked replay's control: the plan's feedback law "
-                   "(default when there are gains), joint PD (default without), or planned torques only")
+                   "(default when there are gains), joint PD (default without), planned torques only, or wbc: a "
+                   "contact-aware QP that tracks the plan with the feet that really touch (a simulation controller: "
+                   "it needs torques and foot contact sensing)")
     p.add_argument("--gains", type=Path, help="feedback law file (default DIR/gains.npz when present)")
     p.add_argument("--perturb", action="store_true", help="also replay with model error (masses +-10%%, friction "
                    "x 0.8, torque limits x 0.9, a push of 0.2 body weights for 0.1 s at a third of the plan), "

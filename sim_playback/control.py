@@ -11,6 +11,8 @@ active joints only (held joints are welded in the model):
   active joint, with (q_ref, qd_ref) the plan's state linear between nodes: the feedback law's
   reference, so ``pd`` is exactly the feedback law with K = [-Kp, -Kd] on the joints.
 - ``open-loop``: the planned torques only.
+- ``wbc``: a contact-aware QP that tracks the plan with the contacts that really touch
+  (``sim_playback.wbc``; needs no gains.npz).
 
 Every law saturates at each joint's effort limit (times ``effort_scale``; none when ``clip`` is off).
 """
@@ -24,7 +26,7 @@ from planner.gains import Gains
 from planner.trajectory import Trajectory
 from sim_playback.errors import ControlModeError, GainsMismatchError
 
-CONTROLS = ("feedback", "pd", "open-loop")
+CONTROLS = ("feedback", "pd", "open-loop", "wbc")
 MIN_DT = 2e-5        # s, the stable step never goes below this
 DT_SAFETY = 0.25     # fraction of the explicit-stepping stability limit used
 DT_NODES = 60        # at most this many of the plan's nodes are sampled for the stable step

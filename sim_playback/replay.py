@@ -369,14 +369,21 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
                   limb, length, frozenset(model.geom(g).id for g in ground))
 
 
-def make_law(traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float, gains: Gains | None = None):
+def make_law(traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float, gains: Gains | None = None,
+             morph: Morphology | None = None):
     """The replay's control law (``sim_playback.control``) for ``settings.control`` (resolved: feedback
-    when ``gains`` are given, else pd), with the perturbation's torque-limit scale as its saturation."""
+    when ``gains`` are given, else pd), with the perturbation's torque-limit scale as its saturation;
+    ``wbc`` needs ``morph`` (its model of the character has the nominal masses)."""
     control = resolve_control(settings.control, gains)
     scale = settings.perturbation.effort_scale if settings.perturbation else 1.0
     kw = dict(effort_scale=scale, torque_scale=settings.torque_scale, clip=settings.clip_effort)
     if control == "feedback":
         return FeedbackLaw(gains, traj, mm.qpos_idx, mm.dof_idx, **kw)
+    if control == "wbc":
+        from sim_playback.wbc import ContactQP
+
+        nominal = build_model(morph, traj, replace(settings, perturbation=None), L)
+        return ContactQP(traj, mm, nominal, settings.mu, L, **kw)
     kp, kd = settings.gains(traj.mass, L) if control == "pd" else (0.0, 0.0)
     return JointPD(traj, mm.qpos_idx, mm.dof_idx, kp, kd, **kw)
 
@@ -487,7 +494,7 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     fn_plan = _normal_bw(traj) if len(traj.contact_names) else np.zeros((traj.n_intervals, 0))
     press_loaded_contacts(mujoco, model, data, mm, traj, pressed_contacts(traj, fn_plan)[0], settings.start_press)
     nb, nj = traj.n_base, len(traj.tau_names)
-    ctl = make_law(traj, mm, settings, L, gains)
+    ctl = make_law(traj, mm, settings, L, gains, morph)
     jcols, jq_adr, jv_adr = ctl.jcols, ctl.jq_adr, ctl.jv_adr
     kp, kd = (ctl.kp, ctl.kd) if isinstance(ctl, JointPD) else (0.0, 0.0)
     settings = replace(settings, control=ctl.name, dt=stable_dt(mujoco, model, _node_qpos(mm, traj), ctl, settings.dt))
@@ -638,7 +645,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
     L = length if length is not None else length_scale(traj)
     mm = build_model(morph, traj, settings, L)
     model, data = mm.model, mujoco.MjData(mm.model)
-    ctl = make_law(traj, mm, settings, L, gains)
+    ctl = make_law(traj, mm, settings, L, gains, morph)
     act = mm.qpos_idx >= 0
     root = int(mm.body_ids[0])
     data.qpos[mm.qpos_idx[act]] = traj.q[0][act]
@@ -683,7 +690,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
 class Check:
     """One pass/fail line of a verification."""
 
-    name: str          # "residuals" | "steps" | "distance" | "fall" | "local" | "perturb:NAME"
+    name: str          # "residuals" | "steps" | "distance" | "fall" | "local" | "wbc" | "perturb:NAME"
     ok: bool
     detail: str
     gate: bool = True  # False: reported, but the verdict does not depend on it (a diagnostic)
@@ -811,8 +818,8 @@ def _finer_step_hint(steps, report: dict | None) -> str:
 def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
            settings: ReplaySettings | None = None, *, gains: Gains | None = None,
            perturb: bool | tuple[Perturbation, ...] = False) -> VerifyReport:
-    """Residuals, a replay under every available control (feedback when ``gains`` are given, pd, open
-    loop), local replays, and the checks a verified plan passes, all on ``settings.control`` (default:
+    """Residuals, a replay under every available control (feedback when ``gains`` are given, the
+    contact-aware wbc, pd, open loop), local replays, and the checks a verified plan passes, all on ``settings.control`` (default:
     feedback with ``gains``, else pd). ``perturb``: also replay under each of ``PERTURBATIONS`` (or the
     given ones), each its own check.
 
@@ -832,7 +839,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     except ValueError as e:
         raise ReplayModelError(f"character {morph.name}: {e}") from None
     within = res.within_tolerance()
-    modes = [control] + [c for c in ("feedback", "pd", "open-loop")
+    modes = [control] + [c for c in ("feedback", "wbc", "pd", "open-loop")
                          if c != control and (c != "feedback" or gains is not None)]
     replays = {c: replay(traj, morph, replace(s, control=c), length=L, gains=gains) for c in modes}
     main = replays[control]
@@ -857,7 +864,14 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),
-    ] + [p.check_for(traj.mass) for p in perturbed]
+    ]
+    if control != "wbc":                # how a controller that feels its feet does (a diagnostic)
+        w = replays["wbc"]
+        checks.append(Check("wbc", w.reaches and not w.fell, "contact-aware QP replay (--control wbc): "
+                            f"{100 * w.distance_ratio:.1f}% of the distance, "
+                            + ("no fall" if not w.fell else f"fell at t = {w.fell_at:.3f} s: {w.fell_reason}"),
+                            gate=False))
+    checks += [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
                         local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
 

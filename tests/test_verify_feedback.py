@@ -294,11 +294,12 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
     traj, morph, _, report = case
     gains, _ = pd_law
     v = verify(traj, morph, report, gains=gains, perturb=(Perturbation("push", push_bw=0.2),))
-    assert v.control == "feedback" and list(v.replays) == ["feedback", "pd", "open-loop"]
+    assert v.control == "feedback" and list(v.replays) == ["feedback", "wbc", "pd", "open-loop"]
     assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
-    assert [c.name for c in v.checks] == ["residuals", "steps", "distance", "fall", "local", "perturb:push"]
+    assert [c.name for c in v.checks] == ["residuals", "steps", "distance", "fall", "local", "wbc", "perturb:push"]
+    assert not next(c for c in v.checks if c.name == "wbc").gate          # a diagnostic, not a gate
     assert "feedback replay covered" in v.checks[2].detail
-    assert [c.name for c in v.checks if not c.gate] == ["local"]      # a diagnostic, not part of the verdict
+    assert [c.name for c in v.checks if not c.gate] == ["local", "wbc"]      # diagnostics, not part of the verdict
     from gaitforge.cmd_sim import CONTROLS
     from sim_playback import control
 
