@@ -49,3 +49,31 @@ def test_sweep_plans_only_the_chosen_creatures_and_parses_its_levers():
     calls = []
     rows = sweep.run(count=3, verify=False, only={1}, done={"creature01": _row("creature01")}, on_row=calls.append)
     assert rows == [_row("creature01")] and calls == []
+
+
+def test_reverify_replays_kept_plans_under_each_control(plan_dir, tmp_path, monkeypatch):
+    """bench.reverify: a folder as bench.sweep --keep writes it (NAME/NAME.toml, NAME/plan/) replayed
+    under two controls, one row each, the table written; a folder without plans is refused by name."""
+    import shutil
+
+    import pytest
+
+    pytest.importorskip("mujoco")
+    import bench.reverify as reverify
+    from planner.trajectory import Trajectory
+    from urdf_io import load_character, write_character
+
+    monkeypatch.setattr(bench.common, "RESULTS", tmp_path / "results")
+    keep = tmp_path / "keep"
+    m = load_character(Trajectory.load(plan_dir / "trajectory.npz").character)
+    write_character(m, keep / "runner", "runner")
+    shutil.copytree(plan_dir, keep / "runner" / "plan")
+    rows = reverify.main([str(keep), "--control", "feedback", "--control", "open-loop", "--name", "kept"])
+    assert [(r["plan"], r["control"]) for r in rows] == [("runner", "feedback"), ("runner", "open-loop")]
+    assert rows[0]["verified"] is True and 90 <= rows[0]["replay_pct"] <= 110
+    assert "perturbed" not in rows[0]
+    md = (tmp_path / "results" / "kept.md").read_text()
+    assert "feedback: 1/1 verify" in md and "| runner | open-loop |" in md
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit, match="no NAME/NAME.toml"):
+        reverify.main([str(tmp_path / "empty")])
