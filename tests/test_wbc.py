@@ -67,7 +67,7 @@ def test_in_the_air_it_counts_on_no_force_and_its_torques_give_its_accelerations
     d2.qpos[:], d2.qvel[:] = data.qpos, data.qvel
     d2.qfrc_applied[law.jv_adr] = tau
     mujoco.mj_forward(law.model, d2)
-    assert np.allclose(d2.qacc, a, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(a).max()))
+    assert np.allclose(d2.qacc_smooth, a, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(a).max()))   # (no joint limits)
 
 
 def test_a_touching_support_carries_the_body_within_its_cone(case):
@@ -117,3 +117,37 @@ def test_verify_with_wbc_on_the_command_line(plan_dir, capsys):
     out = capsys.readouterr().out
     assert "control: wbc" in out and "MuJoCo replay, wbc, checked" in out
     assert rc == 0 and "verified (wbc)" in out
+
+
+@pytest.mark.parametrize("name,mode", [("quad3d", "3d"), ("arm3d", "sagittal")])
+def test_in_3d_and_with_held_joints_its_torques_give_its_accelerations(name, mode):
+    """A 3d base (yaw, pitch, roll hinges) and a sagittal plan's welded joints: a pose in the air with
+    random rates, the QP's torques accelerate the nominal model as the QP computed, with no force;
+    a replay under it runs."""
+    from dataclasses import replace
+
+    from test_sim_playback import DATA, _synthetic
+
+    from planner.dynamics import get_dynamics
+
+    morph = load_character(DATA / f"{name}.toml")
+    lay = get_dynamics(morph, mode).layout
+    q = np.random.default_rng(3).uniform(-0.5, 0.5, lay.nq)
+    q[lay.q_names.index("base_z")] = 1.0
+    traj = _synthetic(morph, mode, q, str(DATA / f"{name}.toml"))
+    qd = np.random.default_rng(4).normal(0.0, 0.3, traj.qd.shape)
+    qd[:, traj.n_base:][:, ~traj.joint_active] = 0.0
+    traj = replace(traj, qd=qd)
+    mm, law = _law(traj, morph, 0.5)
+    data = _at_node(mm, traj, 0)
+    assert not law.touching(data).any()
+    tau = law.solve(data)
+    a, _, f = law.last
+    assert np.all(f == 0.0) and len(tau) == int(traj.joint_active.sum())
+    d2 = mujoco.MjData(law.model)
+    d2.qpos[:], d2.qvel[:] = data.qpos, data.qvel
+    d2.qfrc_applied[law.jv_adr] = tau
+    mujoco.mj_forward(law.model, d2)
+    assert np.allclose(d2.qacc_smooth, a, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(a).max()))   # (no joint limits)
+    rep = replay(traj, morph, ReplaySettings(control="wbc"), length=0.5)
+    assert rep.control == "wbc" and np.all(np.isfinite(rep.base_pos))
