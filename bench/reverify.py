@@ -17,7 +17,7 @@ from pathlib import Path
 
 from bench.common import write
 
-COLUMNS = ["plan", "control", "verified", "replay_pct", "fell_at_s", "fell_reason", "contacts_as_planned",
+COLUMNS = ["plan", "control", "converged", "verified", "replay_pct", "fell_at_s", "fell_reason", "contacts_as_planned",
            "perturbed_passed", "perturbed", "wall_s"]
 
 
@@ -38,12 +38,14 @@ def reverify(character: Path, plan_dir: Path, control: str, perturb: bool) -> di
     from sim_playback.replay import ReplaySettings, plan_settings, verify
     from urdf_io import load_character
 
+    from gaitforge.cmd_sim import with_armature
+
     t0 = time.perf_counter()
-    m = load_character(character)
     traj = Trajectory.load(plan_dir / "trajectory.npz")
     report = load_report(plan_dir / "trajectory.npz")
+    m = with_armature(load_character(character), report)       # as gaitforge verify (servo drives)
     gains = Gains.load(plan_dir / "gains.npz") if (plan_dir / "gains.npz").exists() else None
-    row = {"plan": plan_dir.parent.name, "control": control}
+    row = {"plan": plan_dir.parent.name, "control": control, "converged": (report or {}).get("converged")}
     if control == "feedback" and gains is None:
         return row | {"verified": False, "fell_reason": "no gains.npz"}
     s = replace(ReplaySettings(mu=plan_settings(traj, report, m)[1]), control=control)

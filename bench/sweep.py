@@ -93,8 +93,9 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
     was planning. ``overrides``: PlanSettings fields set on every plan (a lever to measure);
     ``band_per_length``: the base height band as this share of each creature's length scale (at most the
     method's 0.4 m; None: planner.plan.body_band, as gaitforge plan). ``jobs`` > 1 plans that many
-    creatures at once, each in its own process (one BLAS thread each). ``keep``: copy each creature's
-    files and plan to keep/NAME (to replay them again later); ``control``: the verify's control (None: the
+    creatures at once, each in its own process (one BLAS thread each). ``keep``: write each planned
+    creature's files and plan in keep/NAME (to replay them again later; creatures kept from ``done``
+    are not planned, so not written); ``control``: the verify's control (None: the
     plan's feedback law, as gaitforge verify)."""
     config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
                   land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
@@ -143,7 +144,13 @@ def plan_creature(i: int, config: dict) -> dict:
         m0, info = random_creature(rng, j)
     mode, hm = config["mode"], config["hm"]
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp) / m0.name
+        # with keep, the creature is written and planned in keep/NAME itself (so its trajectory names
+        # its character file there), after whatever an earlier run left in it is removed
+        folder = (Path(config["keep"]) if config.get("keep") else Path(tmp)) / m0.name
+        if config.get("keep") and folder.exists():
+            import shutil
+
+            shutil.rmtree(folder)
         toml = write_character(m0, folder, m0.name)
         m = load_character(toml)
         h = hm if hm is not None else body_step(m, mode)     # as gaitforge plan: the step for its size
@@ -175,10 +182,7 @@ def plan_creature(i: int, config: dict) -> dict:
         except PlannerInputError as e:
             row.update(converged=False, status="refused", cause=f"refused: {e}", solve_s=time.perf_counter() - t0)
         if config.get("keep"):
-            import shutil
-
-            shutil.copytree(folder, Path(config["keep"]) / m0.name, dirs_exist_ok=True)
-            (Path(config["keep"]) / m0.name / "row.json").write_text(json.dumps(row, indent=1, default=str))
+            (folder / "row.json").write_text(json.dumps(row, indent=1, default=str))
     return row
 
 
@@ -260,7 +264,8 @@ def main(argv=None):
                          "band for its size, as gaitforge plan)")
     ap.add_argument("--only", metavar="I,J,K-L", help="plan only these creatures of the stream (indices, ranges)")
     ap.add_argument("--jobs", type=int, default=1, help="plan this many creatures at once (processes)")
-    ap.add_argument("--keep", type=Path, metavar="DIR", help="copy each creature's files and plan to DIR/NAME")
+    ap.add_argument("--keep", type=Path, metavar="DIR", help="write each planned creature's files and plan in DIR/NAME "
+                    "(replaced if there; for bench.reverify)")
     ap.add_argument("--control", choices=("feedback", "pd", "open-loop", "wbc"),
                     help="the verify's control (default: each plan's feedback law, as gaitforge verify)")
     ap.add_argument("--resume", action="store_true",

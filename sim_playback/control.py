@@ -59,6 +59,9 @@ class _Law:
         matrix per interval (or one for all), with the sign of a restoring gain."""
         raise NotImplementedError
 
+    def reset(self) -> None:
+        """Forget any state kept between calls (a replay restarted from another state)."""
+
     def describe(self) -> str:
         raise NotImplementedError
 

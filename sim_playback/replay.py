@@ -15,7 +15,8 @@ Control at every fine step (``dt``), one of ``sim_playback.control.CONTROLS``: `
 own law from gains.npz (u = sat(u_ref[k] + K[k] (x - x_ref(t))), the default when a law is given);
 ``pd``, the planned torque of the current step (held constant, as the planner assumes) plus
 ``Kp (q_ref - q) + Kd (qd_ref - qd)`` on every planned joint, with the plan's state (q_ref, qd_ref)
-linear between nodes (the default without a law); ``open-loop``, the planned torques only. Each is
+linear between nodes (the default without a law); ``open-loop``, the planned torques only; ``wbc``,
+the contact-aware QP of ``sim_playback.wbc`` (a QP each millisecond, its torque held between). Each is
 clipped to the joint's effort limit. PD gains are stated relative to the character: ``Kp = kp m g L`` N m/rad and
 ``Kd = kd m g L sqrt(L / g)`` N m s/rad (m total mass, L the plan's length scale); the defaults
 (kp 2, kd 0.2: 26 N m/rad and 0.59 N m s/rad for the Finger Runner) make a tracking term that corrects
@@ -111,7 +112,7 @@ class ReplaySettings:
     dt: float = 5e-4                   # s, physics step
     kp: float = 2.0                    # Kp = kp m g L, N m/rad
     kd: float = 0.2                    # Kd = kd m g L sqrt(L/g), N m s/rad
-    control: str | None = None         # "feedback" | "pd" | "open-loop"; None: feedback if a law is given, else pd
+    control: str | None = None         # "feedback" | "pd" | "open-loop" | "wbc"; None: feedback if a law is given, else pd
     torque_scale: float = 1.0          # multiplies the planned torques (a test knob)
     mu: float = 5.0                    # ground friction coefficient
     sphere_radius: float = 0.01        # contact sphere radius / L
@@ -362,8 +363,8 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
         if n in jmap:
             model.dof_damping[model.jnt_dofadr[jid]] = jmap[n].damping
             model.dof_armature[model.jnt_dofadr[jid]] = jmap[n].armature
-    body_ids = np.array([model.body(n).id for n in traj.body_names])
-    sphere_ids = np.array([model.geom(f"contact:{n}").id for n in traj.contact_names])
+    body_ids = np.array([model.body(n).id for n in traj.body_names], dtype=int)
+    sphere_ids = np.array([model.geom(f"contact:{n}").id for n in traj.contact_names], dtype=int)
     limb = {model.geom(g).id: b for g, b in limb_names}
     return _Model(model, np.array(qpos_idx), np.array(dof_idx), body_ids, sphere_ids, model.geom("floor").id,
                   limb, length, frozenset(model.geom(g).id for g in ground))
@@ -662,6 +663,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         if t0 + horizon > traj.t[-1] + 1e-9:
             break
         mujoco.mj_resetData(model, data)
+        ctl.reset()
         data.qpos[mm.qpos_idx[act]] = traj.q[k][act]
         data.qvel[mm.dof_idx[act]] = traj.qd[k][act]
         data.time = t0
@@ -841,7 +843,14 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     within = res.within_tolerance()
     modes = [control] + [c for c in ("feedback", "wbc", "pd", "open-loop")
                          if c != control and (c != "feedback" or gains is not None)]
-    replays = {c: replay(traj, morph, replace(s, control=c), length=L, gains=gains) for c in modes}
+    replays, not_run = {}, {}
+    for c in modes:
+        try:
+            replays[c] = replay(traj, morph, replace(s, control=c), length=L, gains=gains)
+        except Exception as e:          # the comparison's controller is a diagnostic: it may not stop verify
+            if c != "wbc" or c == control:
+                raise
+            not_run[c] = f"{type(e).__name__}: {e}"
     main = replays[control]
     loc = replay_local(traj, morph, s, length=L, gains=gains)
     chosen = PERTURBATIONS if perturb is True else tuple(perturb or ())
@@ -865,7 +874,9 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),
     ]
-    if control != "wbc":                # how a controller that feels its feet does (a diagnostic)
+    if "wbc" in not_run:
+        checks.append(Check("wbc", False, f"contact-aware QP replay not run: {not_run['wbc']}", gate=False))
+    elif control != "wbc":              # how a controller that feels its feet does (a diagnostic)
         w = replays["wbc"]
         checks.append(Check("wbc", w.reaches and not w.fell, "contact-aware QP replay (--control wbc): "
                             f"{100 * w.distance_ratio:.1f}% of the distance, "

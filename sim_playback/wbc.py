@@ -12,7 +12,7 @@ measures which contact points touch the ground (as a foot switch would) and, at 
                                                                     planned path in the world
          + w_f |f - f^plan|^2 / (m g)^2 + w_t |(tau - tau^plan) / tau^max|^2
     s.t. M(q) a + b(q, v) = S^T tau + sum_c J_c^T f_c               the rigid-body dynamics
-         f_c in the friction pyramid on the terrain's normal, 0 <= n.f_c <= F_max   (touching contacts)
+         f_c in a friction pyramid on the ground's normal (in 3d inside the cone), 0 <= n.f_c <= F_max
          n.(J_c a + dJ_c v) >= -k_c min(0, n.v_c)                   a touching contact the plan has in
                                                                     the air does not sink (pulled to f 0)
          f_c = 0 where nothing touches;  |tau_j| <= tau_j^max
@@ -39,6 +39,7 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
+from sim_playback.control import _Law
 
 LOADED_BW = 0.02        # a contact the plan's step (or a neighbour) loads above this counts as a support
 BASE_W = 3.0            # natural frequency of the base's tracking, in sqrt(g / L)
@@ -55,12 +56,13 @@ FOOT_W = 10.0           # natural frequency of that path's tracking, in sqrt(g /
 SEEK_DEPTH = 0.02       # a planned support not yet down reaches this far (in L) below the surface
 TORQUE_WEIGHT = 0.01    # pull towards the planned torque
 FORCE_MAX_BW = 6.0      # at most this normal force per contact, body weights
-MU_SHARE = 0.9          # the controller uses this share of the plan's friction coefficient
+MU_SHARE = 0.9          # the controller uses this share of the replay's friction coefficient (verify: the
+                        # plan's unless --mu; a friction perturbation is not told)
 QP_SOLVER = "daqp"      # CasADi's conic plugin: a dual active-set solver for small dense QPs
 RATE = 1000.0           # Hz, at most this many QPs per simulated second (torques held between)
 
 
-class ContactQP:
+class ContactQP(_Law):
     """The ``wbc`` law of a replay (see the module docstring): ``apply(data)`` writes the torques."""
 
     name = "wbc"
@@ -70,12 +72,9 @@ class ContactQP:
         import casadi as ca
         import mujoco
 
+        super().__init__(traj, plant.qpos_idx, plant.dof_idx)
         self._mj = mujoco
-        self.traj = traj
         nb = traj.n_base
-        nj = len(traj.tau_names)
-        self.jcols = np.array([nb + i for i in range(nj) if traj.joint_active[i]], dtype=int)
-        self.jq_adr, self.jv_adr = plant.qpos_idx[self.jcols], plant.dof_idx[self.jcols]
         self.model = nominal.model
         self.data = mujoco.MjData(self.model)
         self.nv = nv = self.model.nv
@@ -88,7 +87,9 @@ class ContactQP:
         self.na = na = len(self.jcols)
         self.mg = traj.mass * GRAVITY
         self.L = length
-        self.mu = MU_SHARE * mu
+        # the pyramid's faces: in 3d its corners reach sqrt(2) x a face's coefficient, so the faces
+        # take mu / sqrt(2) to stay inside the (elliptic) cone
+        self.mu = MU_SHARE * mu / (math.sqrt(2.0) if traj.mode == "3d" else 1.0)
         self.terrain = traj.terrain_model()
         w0 = math.sqrt(GRAVITY / length)
         is_base = self.cols < nb
@@ -130,30 +131,49 @@ class ContactQP:
         self._jacd = np.zeros((3, nv))
         self._M = np.zeros((nv, nv))
         self._dt_law = 1.0 / RATE
-        self._next = -math.inf
-        self._last = -math.inf
+        self.reset()
         self._u = np.zeros(na)
         self.failures = 0                             # QPs that failed (the planned torque was used)
         self.last = None
 
     # ---- the control step --------------------------------------------------------------------------
+    def reset(self) -> None:
+        """A new replay (or local replay) starts: solve at the next call."""
+        self._next = -math.inf
+        self._last = -math.inf
+
     def touching(self, data) -> np.ndarray:
         """(nc,) bool: contact spheres the plant's ground presses now (a foot switch)."""
+        return self._touch(data)[0]
+
+    def _touch(self, data) -> tuple[np.ndarray, np.ndarray]:
+        """(touching (nc,), the ground's normal at each touching sphere (nc, 3), from the plant's
+        deepest contact of it, pointing out of the ground)."""
         out = np.zeros(self.nc, dtype=bool)
+        nrm = np.zeros((self.nc, 3))
+        depth = np.full(self.nc, np.inf)
         for i in range(data.ncon):
             con = data.contact[i]
             g1, g2 = int(con.geom1), int(con.geom2)
             if g1 in self.ground and g2 in self.sphere_of:
-                out[self.sphere_of[g2]] = True
+                c, sign = self.sphere_of[g2], 1.0        # MuJoCo's normal points from geom1 to geom2
             elif g2 in self.ground and g1 in self.sphere_of:
-                out[self.sphere_of[g1]] = True
-        return out
+                c, sign = self.sphere_of[g1], -1.0
+            else:
+                continue
+            out[c] = True
+            if con.dist < depth[c]:
+                depth[c] = con.dist
+                nrm[c] = sign * np.asarray(con.frame[:3], dtype=float)
+        return out, nrm
 
     def apply(self, data) -> None:
-        if data.time >= self._next - 1e-12 or data.time < self._last:     # (a new replay from an earlier time)
+        t = float(data.time)
+        if t >= self._next or t < self._last:        # a QP every 1 / RATE s (and at a restart)
+            step = t - self._last if self._last < t < self._last + self._dt_law else 0.0
             self._u = self.solve(data)
-            self._next = data.time + self._dt_law
-        self._last = float(data.time)
+            self._next = t + self._dt_law - 0.5 * step  # a whole number of physics steps, ~1 / RATE
+        self._last = t
         data.qfrc_applied[:] = 0.0
         data.qfrc_applied[self.jv_adr] = self._u
 
@@ -196,7 +216,7 @@ class ContactQP:
         n, m = self.n, self.m
         H = np.zeros((n, n))
         g = np.zeros(n)
-        touch = self.touching(data)
+        touch, touch_n = self._touch(data)
         if not touch.any():             # in the air the base's motion is the momentum's: let the joints track
             w[self._base_dofs] *= FLIGHT_BASE
         H[:nv, :nv] += np.diag(w)
@@ -226,6 +246,16 @@ class ContactQP:
             J, drift = Js[i], drifts[i]
             vc = J @ d.qvel
             nrm, t1, t2 = normals[i], t1s[i], t2s[i]
+            if touch[i] and np.linalg.norm(touch_n[i]) > 0.5:
+                # touching: the plant's own normal (a box's tread or edge, not the plan's rounded one)
+                nrm = touch_n[i] / np.linalg.norm(touch_n[i])
+                if traj.mode != "3d":
+                    nrm = np.array([nrm[0], 0.0, nrm[2]]) / max(1e-12, math.hypot(nrm[0], nrm[2]))
+                t1 = np.array([1.0, 0.0, 0.0]) - nrm[0] * nrm
+                if np.linalg.norm(t1) < 0.1:            # a wall facing along x: its tangent is up
+                    t1 = np.array([0.0, 0.0, 1.0]) - nrm[2] * nrm
+                t1 /= np.linalg.norm(t1)
+                t2 = np.cross(nrm, t1)
             stance = bool(touch[i] and self.support[k, i])
             if not stance:
                 # the point follows its planned path in the world (where the plan puts a foot down,
@@ -269,6 +299,7 @@ class ContactQP:
         x = np.array(sol["x"]).ravel()
         if not stats.get("success", True) or not np.all(np.isfinite(x)):
             self.failures += 1
+            self.last = None
             return np.clip(self.tau_plan[k], -self.t_max, self.t_max)
         self.last = (x[ia], x[it], x[nv + na:].reshape(nc, 3))     # a, tau, f of this step's QP
         return np.clip(x[it], -self.t_max, self.t_max)
@@ -291,5 +322,6 @@ class ContactQP:
         return (M * kp[None, :])[None], (M * kd[None, :])[None]
 
     def describe(self) -> str:
+        failed = f", {self.failures} QPs failed (planned torques used there)" if self.failures else ""
         return (f"contact-aware QP tracking (DAQP at {RATE:g} Hz), base {BASE_W:g} and joints {JOINT_W:g} "
-                f"sqrt(g/L) rad/s, supports: touching contacts the plan loads")
+                f"sqrt(g/L) rad/s, supports: touching contacts the plan loads{failed}")

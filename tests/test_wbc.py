@@ -151,3 +151,22 @@ def test_in_3d_and_with_held_joints_its_torques_give_its_accelerations(name, mod
     assert np.allclose(d2.qacc_smooth, a, rtol=1e-6, atol=1e-6 * max(1.0, np.abs(a).max()))   # (no joint limits)
     rep = replay(traj, morph, ReplaySettings(control="wbc"), length=0.5)
     assert rep.control == "wbc" and np.all(np.isfinite(rep.base_pos))
+
+
+@pytest.mark.parametrize("control", ["pd", "wbc"])
+def test_a_character_without_contacts_replays(control):
+    """No contact points at all (a body in the air): the replay runs under every control."""
+    from dataclasses import replace
+
+    from test_sim_playback import DATA, _synthetic
+
+    from planner.dynamics import get_dynamics
+
+    morph = replace(load_character(DATA / "quad3d.toml"), contacts=())
+    lay = get_dynamics(morph, "3d").layout
+    q = np.zeros(lay.nq)
+    q[lay.q_names.index("base_z")] = 1.0
+    traj = _synthetic(morph, "3d", q, str(DATA / "quad3d.toml"))
+    rep = replay(traj, morph, ReplaySettings(control=control), length=0.5)
+    assert rep.control == control and rep.contact_force.shape[1] == 0
+    assert abs(rep.base_pos[-1, 2] - 1.0) < 1e-3          # 4 ms of free fall
