@@ -171,6 +171,19 @@ def test_replay_animation_side_by_side(plan_dir, tmp_path):
     assert np.abs(last[:, :120] - last[:, 120:]).sum() > 0  # the two panels are drawn separately
 
 
+def _moving(name: str, mode: str):
+    """(morph, trajectory) of tests/data/NAME.toml: a random pose 1 m up with random rates (joints a
+    sagittal plan holds at rate 0), held for one 4 ms step."""
+    morph = load_character(DATA / f"{name}.toml")
+    lay = get_dynamics(morph, mode).layout
+    q = np.random.default_rng(3).uniform(-0.5, 0.5, lay.nq)
+    q[lay.q_names.index("base_z")] = 1.0
+    traj = _synthetic(morph, mode, q, str(DATA / f"{name}.toml"))
+    qd = np.random.default_rng(4).normal(0.0, 0.3, traj.qd.shape)
+    qd[:, traj.n_base:][:, ~traj.joint_active] = 0.0
+    return morph, replace(traj, qd=qd)
+
+
 def _synthetic(morph, mode, q_layout, character) -> Trajectory:
     """A two-node trajectory holding the pose ``q_layout`` (dynamics layout order) still."""
     dyn = get_dynamics(morph, mode)

@@ -310,18 +310,9 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
 def test_the_law_measures_the_plan_state_by_name(name, mode):
     """3d base angles and joints a sagittal plan holds (welded: their planned value, rate 0) read back
     from MuJoCo as the plan's own state, and the PD law as K replays as pd mode there too."""
-    from test_sim_playback import DATA, _synthetic
+    from test_sim_playback import _moving
 
-    from planner.dynamics import get_dynamics
-
-    morph = load_character(DATA / f"{name}.toml")
-    lay = get_dynamics(morph, mode).layout
-    q = np.random.default_rng(3).uniform(-0.5, 0.5, lay.nq)
-    q[lay.q_names.index("base_z")] = 1.0
-    traj = _synthetic(morph, mode, q, str(DATA / f"{name}.toml"))
-    qd = np.random.default_rng(4).normal(0.0, 0.3, traj.qd.shape)
-    qd[:, traj.n_base:][:, ~traj.joint_active] = 0.0
-    traj = replace(traj, qd=qd)
+    morph, traj = _moving(name, mode)
     gains = pd_gains(traj, 5.0, 0.2, np.random.default_rng(5))
     mm = build_model(morph, traj, ReplaySettings(), 0.5)
     data = mujoco.MjData(mm.model)

@@ -124,20 +124,9 @@ def test_in_3d_and_with_held_joints_its_torques_give_its_accelerations(name, mod
     """A 3d base (yaw, pitch, roll hinges) and a sagittal plan's welded joints: a pose in the air with
     random rates, the QP's torques accelerate the nominal model as the QP computed, with no force;
     a replay under it runs."""
-    from dataclasses import replace
+    from test_sim_playback import _moving
 
-    from test_sim_playback import DATA, _synthetic
-
-    from planner.dynamics import get_dynamics
-
-    morph = load_character(DATA / f"{name}.toml")
-    lay = get_dynamics(morph, mode).layout
-    q = np.random.default_rng(3).uniform(-0.5, 0.5, lay.nq)
-    q[lay.q_names.index("base_z")] = 1.0
-    traj = _synthetic(morph, mode, q, str(DATA / f"{name}.toml"))
-    qd = np.random.default_rng(4).normal(0.0, 0.3, traj.qd.shape)
-    qd[:, traj.n_base:][:, ~traj.joint_active] = 0.0
-    traj = replace(traj, qd=qd)
+    morph, traj = _moving(name, mode)
     mm, law = _law(traj, morph, 0.5)
     data = _at_node(mm, traj, 0)
     assert not law.touching(data).any()
