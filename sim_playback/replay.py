@@ -39,7 +39,7 @@ from planner.gains import Gains
 from planner.trajectory import Trajectory
 from sim_playback.contact_match import agreement, mismatches, planned_at
 from sim_playback.control import FeedbackLaw, JointPD, resolve_control, stable_dt
-from sim_playback.errors import PhysicsEngineMissing, ReplayModelError
+from sim_playback.errors import ControlModeError, PhysicsEngineMissing, ReplayModelError
 from sim_playback.terrain_geoms import add_ground
 from urdf_io import urdf_string
 from urdf_io.morphology import Morphology
@@ -112,7 +112,7 @@ class ReplaySettings:
     dt: float = 5e-4                   # s, physics step
     kp: float = 2.0                    # Kp = kp m g L, N m/rad
     kd: float = 0.2                    # Kd = kd m g L sqrt(L/g), N m s/rad
-    control: str | None = None         # "feedback" | "pd" | "open-loop" | "wbc"; None: feedback if a law is given, else pd
+    control: str | None = None         # "feedback" | "pd" | "open-loop" | "wbc"; None: feedback with a law, else pd
     torque_scale: float = 1.0          # multiplies the planned torques (a test knob)
     mu: float = 5.0                    # ground friction coefficient
     sphere_radius: float = 0.01        # contact sphere radius / L
@@ -383,6 +383,8 @@ def make_law(traj: Trajectory, mm: _Model, settings: ReplaySettings, L: float, g
     if control == "wbc":
         from sim_playback.wbc import ContactQP
 
+        if morph is None:
+            raise ControlModeError("control 'wbc' needs the character (its nominal model) as well as the plan")
         nominal = build_model(morph, traj, replace(settings, perturbation=None), L)
         return ContactQP(traj, mm, nominal, settings.mu, L, **kw)
     kp, kd = settings.gains(traj.mass, L) if control == "pd" else (0.0, 0.0)
@@ -821,9 +823,9 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
            settings: ReplaySettings | None = None, *, gains: Gains | None = None,
            perturb: bool | tuple[Perturbation, ...] = False) -> VerifyReport:
     """Residuals, a replay under every available control (feedback when ``gains`` are given, the
-    contact-aware wbc, pd, open loop), local replays, and the checks a verified plan passes, all on ``settings.control`` (default:
-    feedback with ``gains``, else pd). ``perturb``: also replay under each of ``PERTURBATIONS`` (or the
-    given ones), each its own check.
+    contact-aware wbc, pd, open loop), local replays, and the checks a verified plan passes, all on
+    ``settings.control`` (default: feedback with ``gains``, else pd). ``perturb``: also replay under each
+    of ``PERTURBATIONS`` (or the given ones), each its own check.
 
     ``settings`` default to :class:`ReplaySettings` with the plan's friction coefficient.
     """

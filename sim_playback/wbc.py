@@ -234,7 +234,7 @@ class ContactQP(_Law):
         if nc:
             normals, t1s, t2s = (np.stack(x, axis=-1).reshape(nc, 3) for x in
                                  self.terrain.frame(P[:, 0], P[:, 1], traj.mode)) if not self.terrain.is_flat else \
-                (np.tile([0.0, 0.0, 1.0], (nc, 1)), np.tile([1.0, 0.0, 0.0], (nc, 1)), np.tile([0.0, 1.0, 0.0], (nc, 1)))
+                tuple(np.tile(v, (nc, 1)) for v in ([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]))
         wc = CONTACT_WEIGHT / self.L ** 2
         wfoot = FOOT_WEIGHT / self.L ** 2
         a_ff = np.zeros(nv)
