@@ -32,6 +32,22 @@ DT_SAFETY = 0.25     # fraction of the explicit-stepping stability limit used
 DT_NODES = 60        # at most this many of the plan's nodes are sampled for the stable step
 
 
+def interval(traj: Trajectory, t: float) -> tuple[int, float]:
+    """(k, s): the plan's step k with t_k <= t < t_k+1 (clamped to the plan) and the share s in [0, 1]
+    of it done at ``t`` s; the plan's state is linear between nodes k and k+1 in s."""
+    k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
+    return k, float(np.clip((t - traj.t[k]) / (traj.t[k + 1] - traj.t[k]), 0.0, 1.0))
+
+
+def full_mass_matrix(mujoco, model, data, out: np.ndarray) -> np.ndarray:
+    """MuJoCo's dense mass matrix of ``data`` (after mj_forward) into ``out`` (nv, nv)."""
+    try:
+        mujoco.mj_fullM(model, data, out)              # MuJoCo >= 3.3: (m, d, dst)
+    except TypeError:
+        mujoco.mj_fullM(model, out, data.qM)           # older: (m, dst, qM)
+    return out
+
+
 def resolve_control(control: str | None, gains: Gains | None) -> str:
     """The control mode to use: ``control``, or ``feedback`` when a law is given and ``pd`` otherwise."""
     if control is None:
@@ -79,9 +95,8 @@ class JointPD(_Law):
         self.tau_plan = traj.tau[:, self.jcols - traj.n_base] * torque_scale
 
     def apply(self, data) -> None:
-        traj, t = self.traj, data.time
-        k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
-        s = float(np.clip((t - traj.t[k]) / (traj.t[k + 1] - traj.t[k]), 0.0, 1.0))
+        traj = self.traj
+        k, s = interval(traj, data.time)
         c = self.jcols
         qr = traj.q[k, c] + s * (traj.q[k + 1, c] - traj.q[k, c])
         qdr = traj.qd[k, c] + s * (traj.qd[k + 1, c] - traj.qd[k, c])
@@ -193,10 +208,7 @@ def stable_dt(mujoco, model, qpos_nodes: np.ndarray, law: _Law, dt: float) -> fl
     for k in nodes:
         data.qpos[:] = qpos_nodes[k]
         mujoco.mj_forward(model, data)
-        try:
-            mujoco.mj_fullM(model, data, M)            # MuJoCo >= 3.3: (m, d, dst)
-        except TypeError:
-            mujoco.mj_fullM(model, M, data.qM)         # older: (m, dst, qM)
+        full_mass_matrix(mujoco, model, data, M)
         try:
             Minv = np.linalg.inv(M)
         except np.linalg.LinAlgError:

@@ -38,7 +38,7 @@ from planner.dynamics import GRAVITY
 from planner.gains import Gains
 from planner.trajectory import Trajectory
 from sim_playback.contact_match import agreement, mismatches, planned_at
-from sim_playback.control import FeedbackLaw, JointPD, resolve_control, stable_dt
+from sim_playback.control import FeedbackLaw, JointPD, interval, resolve_control, stable_dt
 from sim_playback.errors import ControlModeError, PhysicsEngineMissing, ReplayModelError
 from sim_playback.terrain_geoms import add_ground
 from urdf_io import urdf_string
@@ -409,17 +409,14 @@ def _forward(traj: Trajectory) -> np.ndarray:
 
 def _reference(traj: Trajectory, t: float) -> tuple[int, np.ndarray, np.ndarray]:
     """Step index k with t_k <= t < t_k+1, q linear between nodes, and its slope (rad/s, m/s)."""
-    k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
-    h = traj.t[k + 1] - traj.t[k]
-    s = float(np.clip((t - traj.t[k]) / h, 0.0, 1.0))
+    k, s = interval(traj, t)
     q = traj.q[k] + s * (traj.q[k + 1] - traj.q[k])
-    return k, q, (traj.q[k + 1] - traj.q[k]) / h
+    return k, q, (traj.q[k + 1] - traj.q[k]) / (traj.t[k + 1] - traj.t[k])
 
 
 def _plan_base(traj: Trajectory, t: float) -> tuple[float, np.ndarray]:
     """Planned base height (m) and orientation (unit quaternion wxyz) at time ``t``, linear between nodes."""
-    k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
-    s = float(np.clip((t - traj.t[k]) / (traj.t[k + 1] - traj.t[k]), 0.0, 1.0))
+    k, s = interval(traj, t)
     z = float(traj.base_pos[k, 2] + s * (traj.base_pos[k + 1, 2] - traj.base_pos[k, 2]))
     q0, q1 = traj.base_quat_wxyz[k], traj.base_quat_wxyz[k + 1]
     q1 = q1 if float(np.dot(q0, q1)) >= 0 else -q1

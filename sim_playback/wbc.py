@@ -39,7 +39,7 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
-from sim_playback.control import _Law
+from sim_playback.control import _Law, full_mass_matrix, interval
 
 LOADED_BW = 0.02        # a contact the plan's step (or a neighbour) loads above this counts as a support
 BASE_W = 3.0            # natural frequency of the base's tracking, in sqrt(g / L)
@@ -180,10 +180,7 @@ class ContactQP(_Law):
     def solve(self, data) -> np.ndarray:
         """Joint torques (na,) N m for the plant's state in ``data`` at ``data.time``."""
         mj, traj = self._mj, self.traj
-        t = float(data.time)
-        k = int(np.clip(np.searchsorted(traj.t, t, side="right") - 1, 0, traj.n_intervals - 1))
-        h = traj.t[k + 1] - traj.t[k]
-        s = float(np.clip((t - traj.t[k]) / h, 0.0, 1.0))
+        k, s = interval(traj, float(data.time))
         c = self.cols
         q_ref = traj.q[k, c] + s * (traj.q[k + 1, c] - traj.q[k, c])
         v_ref = traj.qd[k, c] + s * (traj.qd[k + 1, c] - traj.qd[k, c])
@@ -195,10 +192,7 @@ class ContactQP(_Law):
         d.qpos[:] = data.qpos
         d.qvel[:] = data.qvel
         mj.mj_forward(self.model, d)
-        try:
-            mj.mj_fullM(self.model, d, self._M)
-        except TypeError:
-            mj.mj_fullM(self.model, self._M, d.qM)
+        full_mass_matrix(mj, self.model, d, self._M)
         bias = d.qfrc_bias - d.qfrc_passive
         P = d.geom_xpos[self.spheres]
         Js, drifts = [], []
@@ -208,8 +202,7 @@ class ContactQP(_Law):
             mj.mj_jacDot(self.model, d, self._jacd, None, P[i], body)
             Js.append(self._jac.copy())
             drifts.append(self._jacd @ d.qvel)
-        f_ref = self.f_plan[k] if self.nc else np.zeros((0, 3))
-        u_ref = self.tau_plan[k]
+        f_ref, u_ref = self.f_plan[k], self.tau_plan[k]
         a_star = np.zeros(self.nv)
         a_star[self._v_of_col] = self.acc_plan[k, c] + self.kp * (q_ref - q) + self.kd * (v_ref - v)
         nv, na, nc = self.nv, self.na, self.nc
@@ -312,11 +305,7 @@ class ContactQP(_Law):
         act = self.q_adr
         d.qpos[act] = self.traj.q[0, self.cols]
         self._mj.mj_forward(self.model, d)
-        M = np.zeros((self.nv, self.nv))
-        try:
-            self._mj.mj_fullM(self.model, d, M)
-        except TypeError:
-            self._mj.mj_fullM(self.model, M, d.qM)
+        M = full_mass_matrix(self._mj, self.model, d, np.zeros((self.nv, self.nv)))
         kp, kd = np.zeros(nv), np.zeros(nv)
         kp[self._v_of_col], kd[self._v_of_col] = self.kp, self.kd
         return (M * kp[None, :])[None], (M * kd[None, :])[None]
