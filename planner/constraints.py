@@ -7,6 +7,7 @@ index lists. Units: forces in body weights (m g), dynamics rows divided by m g (
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -14,6 +15,7 @@ import numpy as np
 
 from planner.dynamics import Dynamics
 from planner.settings import PlanSettings
+from planner.terrain import EDGE_MARGIN
 from planner.transcription import Transcription
 
 Row = tuple[str, ca.SX, float, float]
@@ -95,24 +97,82 @@ def clearance_rows(x: IntervalSymbols) -> list[Row]:
     return [("clearance", x.settings.terrain.gap(x.dyn.clearance_points(x.qk1)).T, 0.0, np.inf)]
 
 
+EDGE_SAMPLES_MAX = 16     # points per limb segment kept clear of stair edges
+
+
+def segment_samples(length: float, terrain) -> tuple[np.ndarray, object]:
+    """(fractions along a segment of ``length`` m, the surface its points there must stay above) on a
+    terrain with edges (stairs): n - 1 evenly spaced interior points (n = length / the terrain's edge
+    spacing, 2 to EDGE_SAMPLES_MAX) and one 3 x the edge rounding from each end, above the terrain's
+    envelope whose full height reaches the points' spacing + 3 x the edge rounding before each edge.
+    So no straight segment between two neighbouring points passes under a stair's corner, and a piece
+    between an end (a joint or a contact, kept above the terrain itself) and its nearest point passes
+    under it by at most that piece's length, 3 x the edge rounding."""
+    n = int(min(EDGE_SAMPLES_MAX, max(2, math.ceil(length / terrain.edge_spacing()))))
+    near = min(3.0 * terrain.edge, 0.5 * length / n) / length
+    fr = np.concatenate([[near], np.arange(1, n) / n, [1.0 - near]])
+    return fr, terrain.envelope(2.0 * (length / n + 3.0 * terrain.edge))
+
+
+def edge_clearance_points(dyn: Dynamics, terrain, q) -> list[tuple[object, object]]:
+    """(3 x n points, surface) along every limb segment at q (``segment_samples``) on a terrain with
+    edges; [] on other terrains."""
+    if not terrain.has_edges or not dyn.segments:
+        return []
+    P, R = dyn.body_pos(q), dyn.body_rot(q)
+    out = []
+    for b, end in dyn.segments:
+        e = np.asarray(end, dtype=float)
+        fr, env = segment_samples(float(np.linalg.norm(e)), terrain)
+        pts = ca.horzcat(*[P[:, b] + ca.mtimes(R[:, 3 * b:3 * b + 3], ca.DM(e * f)) for f in fr])
+        out.append((pts, env))
+    return out
+
+
+def edge_gap(p, terrain, env, margin: float = EDGE_MARGIN):
+    """How far points p (3 x n) clear a terrain's edges (m, >= 0 clear): their height above the
+    envelope ``env`` less ``margin`` x (the envelope's height above the terrain) / the rise, so a
+    point near an edge (where the envelope stands a full rise above the surface) clears the corner by
+    ``margin`` rises, and one over a tread away from edges only has to stand on it."""
+    k = margin if terrain.has_edges else 0.0
+    ge = env.gap(p)
+    return (1.0 + k) * ge - k * terrain.gap(p)
+
+
+def edge_clearance_rows(x: IntervalSymbols) -> list[Row]:
+    """On stairs, points along every limb segment clear of the stairs' edges (``edge_clearance_points``,
+    ``edge_gap``) at node k+1: the joints and contacts above the surface do not keep a shin from cutting
+    a stair's corner between a knee over one tread and a foot on the next."""
+    t = x.settings.terrain
+    if not x.settings.edge_clearance:
+        return []
+    return [("edge_clearance", edge_gap(p, t, env).T, 0.0, np.inf) for p, env in edge_clearance_points(x.dyn, t, x.qk1)]
+
+
 def contact_rows(x: IntervalSymbols) -> list[Row]:
     """Contacts above the ground at node k+1 and at every interior stage; a contact carries normal force
     only when it touches the ground at node k+1: z F_z <= eps (relaxed complementarity), and with
     ``stage_contact`` at every interior stage too, so a step's force acts only while its contact is on
-    the ground throughout (as in physics: no force while a foot is still falling onto the ground)."""
+    the ground throughout (as in physics: no force while a foot is still falling onto the ground). On
+    stairs (``edge_clearance``) contacts also clear a ridge along each edge (``Terrain.landing_gap``),
+    so they swing over a corner with a margin and stand on treads, not on edges."""
     if not x.fn.shape[0]:
         return []
-    gap = x.settings.terrain.gap       # height above the terrain (flat: z)
-    z = gap(x.dyn.contact_pos(x.qk1)).T
+    t = x.settings.terrain
+    gap = t.gap                            # height above the terrain (flat: z), and above its edges' ridges
+    above = t.landing_gap if x.settings.edge_clearance else t.gap
+    p1 = x.dyn.contact_pos(x.qk1)
+    z = gap(p1).T
     f = x.settings.hover_load(x.fn, ca.sum1(x.beta).T)       # sum_d beta_d >= |F_t|
-    rows: list[Row] = [("height", z, 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
+    rows: list[Row] = [("height", above(p1).T, 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
     if x.settings.contact_at_start:
         z0 = gap(x.dyn.contact_pos(x.qk)).T
         rows.append(("complementarity", z0 * f - x.eps, -np.inf, 0.0))
     for st in x.stages():
         if 0.0 < st.c < 1.0:
-            zs = gap(x.dyn.contact_pos(st.q)).T
-            rows.append(("height", zs, 0.0, np.inf))
+            ps = x.dyn.contact_pos(st.q)
+            zs = gap(ps).T
+            rows.append(("height", above(ps).T, 0.0, np.inf))
             if x.settings.stage_contact:
                 rows.append(("complementarity", zs * x.fn - x.eps, -np.inf, 0.0))
     return rows
@@ -184,7 +244,7 @@ def actuator_rows(x: IntervalSymbols) -> list[Row]:
     return [("torque_speed", u + k * ca.vertcat(*[v[nb + i] for i in cols]), -ef, ef) for v in vs]
 
 
-INTERVAL_FAMILIES = (integration_rows, dynamics_rows, clearance_rows, contact_rows, friction_rows, actuator_rows)
+INTERVAL_FAMILIES = (integration_rows, dynamics_rows, clearance_rows, edge_clearance_rows, contact_rows, friction_rows, actuator_rows)
 
 
 def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0, grade: float = 0.0) -> list[Row]:

@@ -238,6 +238,8 @@ class Dynamics:
     - ``contact_pos(q) -> (3, nc)``, ``contact_vel(q, qd) -> (3, nc)``, ``contact_jac(q) -> (3 nc, nq)``
       (rows x0, y0, z0, x1, ...), ``body_pos(q) -> (3, nb)`` body frame origins,
     - ``clearance_points(q) -> (3, nb)``: the base's centre of mass, then every joint (body origins),
+    - ``segments``: every limb segment as (body index, end point in the body frame), from
+      ``Morphology.limb_segments`` (a segment runs from the body's origin to its end),
     - ``forward(q, qd, tau, F) -> qdd``, ``energy(q, qd) -> (kinetic, potential)``, ``com(q) -> (3,)``.
     """
 
@@ -261,6 +263,7 @@ class Dynamics:
     com: ca.Function
     build_seconds: float = 0.0
     from_cache: bool = False
+    segments: tuple[tuple[int, tuple[float, float, float]], ...] = ()   # limb segments: body index, end (m)
 
     FUNCS = ("id_residual", "mass_matrix", "bias", "contact_pos", "contact_vel", "contact_jac", "body_pos",
              "clearance_points",
@@ -333,7 +336,7 @@ def build_dynamics(m: Morphology, mode: str = "sagittal") -> Dynamics:
     f["forward"] = ca.Function("forward", [qm, qdm, taum, Fm], [qdd_m], ["q", "qd", "tau", "F"], ["qdd"])
     return Dynamics(layout=lay, key=f"{m.dynamics_key()}-{mode}-{_held_key(lay)}-v{DYNAMICS_VERSION}",
                     body_names=body_names, contact_names=tuple(c.name for c in m.contacts), damping=damp,
-                    sliders=_sliders(m, lay),
+                    sliders=_sliders(m, lay), segments=_segments(m),
                     build_seconds=time.perf_counter() - t0, **f)
 
 
@@ -351,6 +354,11 @@ def _damping(m: Morphology, lay: Layout) -> np.ndarray:
 
 def _sliders(m: Morphology, lay: Layout) -> tuple[str, ...]:
     return tuple(j.name for j in m.joints if j.type == "prismatic" and j.name in lay.joint_names)
+
+
+def _segments(m: Morphology) -> tuple[tuple[int, tuple[float, float, float]], ...]:
+    idx = {n: i for i, n in enumerate(m.body_names)}
+    return tuple((idx[b], tuple(float(v) for v in p)) for b, p, _ in m.limb_segments())
 
 
 def _held_key(lay: Layout) -> str:
@@ -379,7 +387,7 @@ def get_dynamics(m: Morphology, mode: str = "sagittal", cache: bool = True) -> D
             funcs = {n: ca.Function.load(str(folder / f"{n}.casadi")) for n in Dynamics.FUNCS}
             return Dynamics(layout=lay, key=key, body_names=tuple(b.name for b in m.bodies),
                             contact_names=tuple(c.name for c in m.contacts), damping=_damping(m, lay),
-                            sliders=_sliders(m, lay),
+                            sliders=_sliders(m, lay), segments=_segments(m),
                             build_seconds=time.perf_counter() - t0, from_cache=True, **funcs)
         except Exception:
             pass  # unreadable cache: rebuild below

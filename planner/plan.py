@@ -335,6 +335,20 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
                 _log("  3d stage: on from the sagittal plan, lifted into 3d", quiet)
             else:
                 _log(f"  sagittal stage: IPOPT did not succeed ({seed.status}); 3d from its own coarse stage", quiet)
+    elif warm_start is None and edge_seed_applies(s):
+        seed = _edge_free_seed(m, s, deadline, quiet)
+        stages += [dict(st, stage="edge-free " + st["stage"]) for st in seed.report["stages"]]
+        if seed.interrupted:       # stopped there: its iterate is the result
+            vals = values_from_trajectory(seed.trajectory, fine)
+            traj = trajectory_from_values(m, fine, vals, s.task)
+            return _finish(m, s, fine, dyn, traj, vals, stages, out, f"{seed.status} (in the edge-free stage)",
+                           False, True, t_dyn, t_nlp, t_all, _seed_only)
+        if seed.converged:
+            warm_start = seed.trajectory
+            _log("  edge stage: on from the edge-free plan, limbs and feet now clear the stair edges", quiet)
+        else:
+            _log(f"  edge-free stage: IPOPT did not succeed ({seed.status}); planning with the edges from the seed",
+                 quiet)
     with StopOnSignal() as stop:
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)
@@ -467,6 +481,22 @@ def sagittal_seed_applies(s: PlanSettings) -> bool:
     """A 3d plan starts from its sagittal twin (``sagittal_seed``) when the task lies in the plane: a reach
     or cycle without --heading, --to or --turn-rate."""
     return (s.mode == "3d" and s.sagittal_seed and s.heading is None and s.goal is None and not s.turn_rate)
+
+
+def edge_seed_applies(s: PlanSettings) -> bool:
+    """A plan on stairs with ``edge_clearance`` starts from the same task planned without it: its
+    edge rows (limb points over the edges, feet over ridges along them) are met from there in a few
+    hundred iterations and the gait stays the edge-free plan's, where a solve with them from the gait
+    seed found leaping gaits that fell (bench/NOTES.md, sixteenth session)."""
+    return s.edge_clearance and s.terrain.has_edges
+
+
+def _edge_free_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool) -> PlanResult:
+    """The plan without the stairs' edge rows (its coarse and fine stages only), to start from."""
+    left = None if deadline is None else max(1.0, deadline - time.monotonic())
+    _log("  edge-free stage: the plan without the stair-edge rows first, then on from it with them", quiet)
+    return plan(m, s.with_(edge_clearance=False, energy_stage=False, max_time=left), None, quiet=quiet,
+                _seed_only=True)
 
 
 def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool) -> PlanResult | None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -29,6 +29,8 @@ from planner.errors import TerrainError
 
 KINDS = ("flat", "slope", "stairs", "heightmap")
 EDGE = 0.005          # m: default rounding of a stair edge or a slope's foot
+EDGE_MARGIN = 0.25    # of a stair's rise: how far limbs pass above its corner and feet swing over it
+EDGE_ZONE = 1 / 16    # of a stair's run: the width of the band along each edge where a foot does not stand
 DEFAULT_STEPS = 10
 FIELDS = {"flat": (), "slope": ("angle", "x0", "edge"), "stairs": ("rise", "run", "x0", "steps", "edge"),
           "heightmap": ("file", "cell", "scale", "x0", "y0")}
@@ -63,6 +65,44 @@ class Terrain:
         """(dh/dx, dh/dy) at (x, y)."""
         _, hx, hy = self._eval(x, y)
         return hx, hy
+
+    @property
+    def has_edges(self) -> bool:
+        """Whether the surface has sharp convex edges a straight limb can cut while its ends stay above
+        it: stairs. Flat ground and a slope up have none; a slope down's top and a height map's bumps
+        are obtuse or smooth, and the ends' clearance serves there."""
+        return self.kind == "stairs"
+
+    def edge_bump(self, x):
+        """Height (m) of a ridge along every stair edge that contact points must clear (0 on terrains
+        without edges): EDGE_MARGIN x the rise at the edge, falling off as sech^2 over EDGE_ZONE x the
+        run (1% of its height three zones out). A foot then swings over a corner with that margin and
+        does not stand on the edge, where a foot in physics slips off or rolls over it; x CasADi or
+        numbers."""
+        if not self.has_edges:
+            return 0 * x
+        b, w = EDGE_MARGIN * abs(self.rise), EDGE_ZONE * self.run
+        th = ca.tanh if isinstance(x, (ca.SX, ca.MX, ca.DM)) else np.tanh
+        return b * sum(1 - th((x - self.x0 - i * self.run) / w) ** 2 for i in range(self.steps))
+
+    def landing_gap(self, p):
+        """Height of contact points p (3 x n) above the terrain and its edges' ridges (``edge_bump``):
+        the contacts' lower bound; equal to ``gap`` on terrains without edges."""
+        return self.gap(p) if not self.has_edges else self.gap(p) - self.edge_bump(p[0, :])
+
+    def envelope(self, reach: float) -> "Terrain":
+        """A surface at or above this one everywhere that has every convex edge's full height (to
+        0.25%) ``reach`` / 2 before the edge on its open side and half of it ``reach`` before: the
+        stairs moved ``reach`` towards their lower side with their edges rounded over ``reach`` / 6, so a
+        point within ``reach`` / 2 of an edge must clear its corner, and the surface's slope stays
+        moderate (3 rise / reach) for the solver. Terrains without edges are returned as they are."""
+        if self.kind == "stairs":
+            return replace(self, x0=self.x0 - math.copysign(reach, self.rise), edge=max(self.edge, reach / 6.0))
+        return self
+
+    def edge_spacing(self) -> float:
+        """Spacing (m) of the points along a limb kept above ``envelope``: a tenth of a stair's run."""
+        return 0.1 * self.run
 
     @property
     def grade(self) -> float:

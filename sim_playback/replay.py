@@ -312,27 +312,24 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
     fric = [settings.mu * pert.friction_scale, 0.005, 0.0001]
     solref = [settings.contact_timeconst, 1.0]
     ground = add_ground(spec, mujoco, traj.terrain_model(), r, fric, solref)   # the plan's terrain
-    contact_points: dict[str, list[np.ndarray]] = {}
     for c in morph.contacts:
-        contact_points.setdefault(c.body, []).append(np.asarray(c.point, dtype=float))
         bodies[c.body].add_geom(name=f"contact:{c.name}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
                                 pos=list(c.point), friction=fric, contype=1, conaffinity=0, solref=solref,
                                 mass=0)
     limb_names = []
     cap_r = 0.5 * r
-    for b in morph.bodies:
-        ends = [(np.asarray(j.origin_pos, dtype=float), False) for j in morph.joints if j.parent == b.name]
-        ends += [(p, True) for p in contact_points.get(b.name, [])]
-        for k, (p, to_contact) in enumerate(ends):
-            L = float(np.linalg.norm(p))
-            stop = L - (2.5 * r if to_contact else 0.0)
-            if stop <= cap_r:
-                continue
-            end = p / L * stop
-            g = bodies[b.name].add_geom(name=f"limb:{b.name}:{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                                        size=[cap_r, 0, 0], fromto=[0, 0, 0, *end], contype=1, conaffinity=0,
-                                        solref=solref, mass=0)
-            limb_names.append((g.name, b.name))
+    count: dict[str, int] = {}
+    for body, p, to_contact in morph.limb_segments():
+        k = count[body] = count.get(body, -1) + 1
+        L = float(np.linalg.norm(p))
+        stop = L - (2.5 * r if to_contact else 0.0)
+        if stop <= cap_r:
+            continue
+        end = p / L * stop
+        g = bodies[body].add_geom(name=f"limb:{body}:{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                  size=[cap_r, 0, 0], fromto=[0, 0, 0, *end], contype=1, conaffinity=0,
+                                  solref=solref, mass=0)
+        limb_names.append((g.name, body))
     for b in spec.bodies:
         if b.name != "world" and pert.mass_scale != 1.0:
             b.mass = b.mass * pert.mass_scale

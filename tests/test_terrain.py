@@ -220,6 +220,15 @@ def test_a_stairs_plan_climbs(stairs_plan):
     up = P[:, :, 2][loaded]
     assert np.any((up > 0.04) & (up < 0.055))
     assert traj.base_pos[-1, 0] >= 0.5 - 1e-6
+    # ... on treads, not on edges (the ridge along each edge), and no limb cuts an edge (the residual)
+    from planner.terrain import EDGE_ZONE
+
+    T = traj.terrain_model()
+    edges = T.x0 + T.run * np.arange(T.steps)
+    off_edge = np.abs(P[:, :, 0][loaded][:, None] - edges[None, :]).min(axis=1)
+    assert off_edge.min() > 1.5 * EDGE_ZONE * T.run, off_edge.min()
+    assert res.report["residuals"]["min_body_height"] >= -1e-6
+    assert [st["stage"] for st in res.report["stages"]][:2] == ["edge-free coarse", "edge-free fine"]
 
 
 def test_plot_and_animation_draw_the_terrain(stairs_plan, tmp_path):
@@ -377,3 +386,62 @@ def test_a_cycle_up_a_slope_loops_climbing_and_replays(tmp_path, _private_dynami
     r = replay(traj, m, gains=Gains.load(tmp_path / "up" / "gains.npz"))
     assert not r.fell and 0.9 <= r.distance / r.planned_distance <= 1.1
     assert r.base_pos[-1, 2] - r.base_pos[0, 2] > 0.8 * np.tan(np.radians(10)) * dx     # it climbed
+
+
+def test_limb_points_above_the_stairs_envelope_keep_the_whole_segment_out_of_the_stairs():
+    """Any straight segment whose ends stand on or above the stairs and whose sample points clear the
+    envelope stays out of the sharp-edged stairs MuJoCo builds but for the short pieces at its ends
+    (3 x the edge rounding long), and a shin across a stair's corner is caught."""
+    from planner.constraints import segment_samples
+
+    t = parse_terrain("stairs:0.1,0.35,0.5,4")
+    edges = t.x0 + t.run * np.arange(t.steps)
+
+    def sharp(x):
+        return t.rise * np.sum(np.asarray(x)[..., None] >= edges, axis=-1)
+
+    def clears(a, b):
+        fr, env = segment_samples(float(np.linalg.norm(b - a)), t)
+        p = a[:, None] + np.outer(b - a, fr)
+        return np.all(p[1] - env.heights_np(p[0], 0 * p[0]) >= 0)
+
+    # a knee over the lower tread, a foot just over the edge: the shin passes 1.6 cm under the corner
+    corner = np.array([edges[1], 2 * t.rise])
+    assert not clears(corner + [-0.1, -0.05], corner + [0.05, 0.001])
+    assert clears(corner + [-0.1, 0.02], corner + [0.05, 0.001])
+    rng = np.random.default_rng(3)
+    caught = passed = 0
+    for _ in range(1500):
+        a = np.array([rng.uniform(0.3, 2.0), 0.0])
+        b = a + 0.25 * np.array([np.cos(th := rng.uniform(0, 2 * np.pi)), np.sin(th)])
+        a[1] = sharp(a[0]) + rng.uniform(0, 0.08)
+        b[1] = sharp(b[0]) + rng.uniform(0, 0.08)
+        s = np.linspace(0, 1, 2001)
+        dense = a[:, None] + np.outer(b - a, s)
+        depth = -np.min(dense[1] - sharp(dense[0]))
+        if clears(a, b):
+            passed += 1
+            assert depth <= 3 * t.edge, (a, b)
+        caught += depth > 3 * t.edge
+    assert passed > 300 and caught > 50
+
+
+def test_feet_clear_a_ridge_along_each_stair_edge_and_stand_away_from_it():
+    """The contacts' lower bound on stairs: a ridge EDGE_MARGIN x the rise high at each edge, down to
+    1% three zones (EDGE_ZONE x the run) out, none on other terrains (flat rows stay z itself)."""
+    from planner.terrain import EDGE_MARGIN, EDGE_ZONE
+
+    t = parse_terrain("stairs:0.1,0.35,0.5,3")
+    w = EDGE_ZONE * t.run
+    x = np.array([0.5, 0.85, 0.5 + 3 * w, 0.5 - 3 * w, 0.675, 3.0])
+    bump = t.edge_bump(x)
+    assert bump[:2] == pytest.approx([EDGE_MARGIN * 0.1] * 2)
+    assert bump[2] == pytest.approx(bump[3]) and bump[2] < 0.01 * EDGE_MARGIN * 0.1
+    assert bump[4] < 1e-6 and bump[5] < 1e-12                 # mid-tread and beyond the flight
+    p = np.array([[0.5, 0.675], [0.0, 0.0], [0.06, 0.1]])
+    assert np.allclose(t.landing_gap(p), t.gap(p) - t.edge_bump(p[0]))
+    assert t.landing_gap(p)[0] < 0 < t.gap(p)[0]               # 1 cm above the edge's rounding is too low
+    q = ca.SX.sym("p", 3, 2)
+    assert str(FLAT.landing_gap(q)) == str(q[2, :])
+    slope = parse_terrain("slope:10")
+    assert np.allclose(slope.landing_gap(p), slope.gap(p))

@@ -147,6 +147,17 @@ class Morphology:
             out[idx[j.child]] = idx[j.parent]
         return tuple(out)
 
+    def limb_segments(self) -> tuple[tuple[str, np.ndarray, bool], ...]:
+        """The straight segments a body's solid runs along: from its frame origin to each child joint's
+        origin and to each of its contact points, as (body name, end in the body frame (m), to a
+        contact). Zero-length segments are left out."""
+        out = []
+        for b in self.bodies:
+            ends = [(np.asarray(j.origin_pos, dtype=float), False) for j in self.joints if j.parent == b.name]
+            ends += [(np.asarray(c.point, dtype=float), True) for c in self.contacts if c.body == b.name]
+            out += [(b.name, p, to_contact) for p, to_contact in ends if float(np.linalg.norm(p)) > 0.0]
+        return tuple(out)
+
     def q0_joints(self) -> np.ndarray:
         """Initial joint positions (rad, m): the character file's, else 0, or, where 0 lies outside the
         joint's limits (a calf limited to [-2.8, -0.9], say), the limit nearest 0 moved a tenth of the
