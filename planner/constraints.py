@@ -159,12 +159,16 @@ def contact_rows(x: IntervalSymbols) -> list[Row]:
     if not x.fn.shape[0]:
         return []
     t = x.settings.terrain
-    gap = t.gap                            # height above the terrain (flat: z), and above its edges' ridges
-    above = t.landing_gap if x.settings.edge_clearance else t.gap
+    gap = t.gap                            # height above the terrain (flat: z)
+    ridges = x.settings.edge_clearance and t.has_edges
+
+    def above(p, z):                       # the contacts' lower bound: z itself, or above the ridges
+        return t.landing_gap(p).T if ridges else z
+
     p1 = x.dyn.contact_pos(x.qk1)
     z = gap(p1).T
     f = x.settings.hover_load(x.fn, ca.sum1(x.beta).T)       # sum_d beta_d >= |F_t|
-    rows: list[Row] = [("height", above(p1).T, 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
+    rows: list[Row] = [("height", above(p1, z), 0.0, np.inf), ("complementarity", z * f - x.eps, -np.inf, 0.0)]
     if x.settings.contact_at_start:
         z0 = gap(x.dyn.contact_pos(x.qk)).T
         rows.append(("complementarity", z0 * f - x.eps, -np.inf, 0.0))
@@ -172,7 +176,7 @@ def contact_rows(x: IntervalSymbols) -> list[Row]:
         if 0.0 < st.c < 1.0:
             ps = x.dyn.contact_pos(st.q)
             zs = gap(ps).T
-            rows.append(("height", above(ps).T, 0.0, np.inf))
+            rows.append(("height", above(ps, zs), 0.0, np.inf))
             if x.settings.stage_contact:
                 rows.append(("complementarity", zs * x.fn - x.eps, -np.inf, 0.0))
     return rows
