@@ -102,6 +102,10 @@ def register(sub) -> None:
                    help="every contact carries, averaged over the plan (a cycle's period), at least S of an equal split of "
                         f"the body weight (0 to 1; default: the character's [planning] load_share, else "
                         f"{PlanSettings.load_share:g}; 0: no rule)")
+    p.add_argument("--edge-clearance", action="store_true",
+                   help="on stairs: points along every limb clear the stair edges by a quarter rise and feet stand on "
+                        "treads, not on edges (planned on from the plan without it; slower, and not yet a "
+                        "replay that verifies: README, terrain)")
     p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
@@ -162,6 +166,7 @@ def settings_from_args(m, args) -> PlanSettings:
         load_share=args.load_share if args.load_share is not None else d.load_share,
         friction_needs_contact=getattr(args, "friction_needs_contact", PlanSettings.friction_needs_contact),
         sagittal_seed=getattr(args, "sagittal_seed", PlanSettings.sagittal_seed),
+        edge_clearance=getattr(args, "edge_clearance", PlanSettings.edge_clearance),
         **contact_rules(args, d),
         effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,

@@ -486,8 +486,8 @@ def sagittal_seed_applies(s: PlanSettings) -> bool:
 def edge_seed_applies(s: PlanSettings) -> bool:
     """A plan on stairs with ``edge_clearance`` starts from the same task planned without it: its
     edge rows (limb points over the edges, feet over ridges along them) are met from there in a few
-    hundred iterations and the gait stays the edge-free plan's, where a solve with them from the gait
-    seed found leaping gaits that fell (bench/NOTES.md, sixteenth session)."""
+    hundred iterations and the gait stays near the edge-free plan's, where a solve with them from the
+    gait seed found leaping gaits that fell at 0.4-0.8 s (bench/NOTES.md, sixteenth session)."""
     return s.edge_clearance and s.terrain.has_edges
 
 
@@ -529,7 +529,7 @@ def contact_rules_text(s: PlanSettings) -> str:
 def _residuals(s: PlanSettings, nlp: NLP, dyn: Dynamics, traj: Trajectory):
     """The residual check of ``traj`` as report.json has it (planner.residuals)."""
     return compute_residuals(traj, dyn, integrator=s.integrator, mu=s.mu, length=nlp.scales.length,
-                             friction_directions=s.friction_directions)
+                             friction_directions=s.friction_directions, edges=s.edge_clearance)
 
 
 def _tighten_needed(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, quiet: bool) -> bool:

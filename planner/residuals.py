@@ -17,8 +17,8 @@ TOLERANCES = {
     "max_integration_defect": 1e-6,       # rad or m
     "max_complementarity": 1e-4,          # m N per unit body weight: height x normal force / (m g)
     "min_contact_height": -1e-6,          # m (a lower bound)
-    "min_body_height": -1e-6,             # m: lowest joint or base centre of mass (on stairs, or limb
-                                          # point above the stairs' edge envelope)
+    "min_body_height": -1e-6,             # m: lowest joint or base centre of mass (with edge_clearance,
+                                          # or limb point above the stairs' edge envelope)
     "max_friction_cone_violation": 1e-6,  # (|F_t| - mu F_z) / (m g)
     "max_limit_violation": 1e-6,          # relative to each limit
     "max_stick_slip": 1e-4,               # body weights x m/s: cone slack x slip speed of a loaded foot
@@ -69,8 +69,10 @@ def layout_columns(traj: Trajectory, dyn: Dynamics) -> np.ndarray:
 
 
 def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: float, length: float,
-                      friction_directions: int = 10) -> Residuals:
-    """Residuals of ``traj`` under ``dyn``; ``length`` is the plan's scale L (report.json: scales.length)."""
+                      friction_directions: int = 10, edges: bool = False) -> Residuals:
+    """Residuals of ``traj`` under ``dyn``; ``length`` is the plan's scale L (report.json: scales.length).
+    ``edges``: the plan was made with ``edge_clearance``, so its limb points over stair edges count in
+    ``min_body_height``."""
     lay = dyn.layout
     cols = layout_columns(traj, dyn)
     q, qd = traj.q[:, cols], traj.qd[:, cols]
@@ -134,18 +136,18 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
         if np.isfinite(em) and em > 0:
             lim = max(lim, float((np.abs(traj.tau[:, i]) - em).max()) / em)
     return Residuals(max_dynamics_defect=dyn_def, max_integration_defect=int_def, max_complementarity=comp,
-                     min_contact_height=hmin, min_body_height=_min_body_height(traj, dyn, q),
+                     min_contact_height=hmin, min_body_height=_min_body_height(traj, dyn, q, edges),
                      max_friction_cone_violation=cone, max_limit_violation=max(lim, 0.0),
                      max_slip_inside_cone=slide, max_stick_slip=stick_slip, sliding_events=events,
                      max_friction_power=power, max_hover_friction=hover)
 
 
-def _min_body_height(traj: Trajectory, dyn: Dynamics, q: np.ndarray) -> float:
+def _min_body_height(traj: Trajectory, dyn: Dynamics, q: np.ndarray, edges: bool = False) -> float:
     """Lowest height (m) of a joint or the base's centre of mass above the plan's terrain over the nodes,
-    and on stairs how far the points along the limbs clear the edges (``edge_gap`` without the
-    planner's margin: a limb through a stair's corner is not physical)."""
+    and with ``edges`` on stairs how far the points along the limbs clear the edges (``edge_gap``
+    without the planner's margin: a limb through a stair's corner is not physical)."""
     low = min(float(_gap(traj, np.array(dyn.clearance_points(qq))).min()) for qq in q)
-    if traj.terrain == FLAT_JSON:
+    if not edges or traj.terrain == FLAT_JSON:
         return low
     terrain = traj.terrain_model()
     for qq in q[1:]:

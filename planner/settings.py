@@ -93,8 +93,8 @@ class PlanSettings:
     guess: str = "gait"                    # gait: legs swing in alternation; still: pose held
     ipopt_options: tuple = ()              # extra (name, value) IPOPT options, e.g. (("mu_init", 1e-2),)
     terrain: Terrain = FLAT                # the ground (planner.terrain): contacts, clearance, friction follow it
-    edge_clearance: bool = True            # on stairs: limbs clear the edges, feet clear a ridge along them
-                                           # (planned from an edge-free plan of the same task; planner.plan)
+    edge_clearance: bool = False           # on stairs: limbs clear the edges, feet clear a ridge along them
+                                           # (planned on from the plan without it; planner.plan)
     heading: float | None = None           # reach, 3d: the final base yaw, rad (None: free)
     goal: tuple[float, float] | None = None   # reach, 3d: the base ends at this (x, y), m (None: x >= distance)
     slip_rows: str = "dissipation"         # 3d friction complementarity: one row per contact, mu F_z gamma +

@@ -220,15 +220,40 @@ def test_a_stairs_plan_climbs(stairs_plan):
     up = P[:, :, 2][loaded]
     assert np.any((up > 0.04) & (up < 0.055))
     assert traj.base_pos[-1, 0] >= 0.5 - 1e-6
-    # ... on treads, not on edges (the ridge along each edge), and no limb cuts an edge (the residual)
-    from planner.terrain import EDGE_ZONE
 
+
+def test_with_edge_clearance_feet_stand_on_treads_and_limbs_clear_the_edges(tmp_path_factory, _private_dynamics_cache):
+    """--edge-clearance: planned on from the edge-free plan, loaded feet keep off the edges (the ridge
+    along each), limb points clear the edges (in min_body_height), the feet still climb."""
+    from planner.constraints import edge_clearance_points, edge_gap
+    from planner.dynamics import get_dynamics
+    from planner.plan import plan
+    from planner.settings import PlanSettings
+    from planner.residuals import layout_columns
+    from planner.terrain import EDGE_ZONE
+    from urdf_io import load_character
+
+    m = load_character("finger_runner")
+    out = tmp_path_factory.mktemp("stairs_edges")
+    res = plan(m, PlanSettings(distance=0.5, nodes=30, terrain=parse_terrain("stairs:0.05,0.25,0.2,3"),
+                               max_loading_rate=None, edge_clearance=True), out, quiet=True)
+    assert res.converged, (res.status, res.report["within_tolerance"])
+    assert [st["stage"] for st in res.report["stages"]][:2] == ["edge-free coarse", "edge-free fine"]
+    traj = Trajectory.load(out / "trajectory.npz")
     T = traj.terrain_model()
+    gap, loaded, fn, ft = _contacts_on_terrain(traj, MU)
+    assert gap.min() > -1e-6 and np.all(ft <= MU * fn + 1e-6 * traj.mass * 9.81)
+    P = traj.contact_pos[1:]
+    assert np.any((P[:, :, 2][loaded] > 0.045) & (P[:, :, 2][loaded] < 0.055))      # a foot carries on the first step
     edges = T.x0 + T.run * np.arange(T.steps)
     off_edge = np.abs(P[:, :, 0][loaded][:, None] - edges[None, :]).min(axis=1)
     assert off_edge.min() > 1.5 * EDGE_ZONE * T.run, off_edge.min()
     assert res.report["residuals"]["min_body_height"] >= -1e-6
-    assert [st["stage"] for st in res.report["stages"]][:2] == ["edge-free coarse", "edge-free fine"]
+    dyn = get_dynamics(m, traj.mode)
+    q = traj.q[:, layout_columns(traj, dyn)]
+    low = min(float(np.min(np.array(edge_gap(np.array(p), T, env)))) for qk in q[1:]
+              for p, env in edge_clearance_points(dyn, T, qk))
+    assert low >= -1e-6                                  # with the planner's margin (EDGE_MARGIN of a rise)
 
 
 def test_plot_and_animation_draw_the_terrain(stairs_plan, tmp_path):
