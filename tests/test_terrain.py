@@ -254,6 +254,14 @@ def test_with_edge_clearance_feet_stand_on_treads_and_limbs_clear_the_edges(tmp_
     low = min(float(np.min(np.array(edge_gap(np.array(p), T, env)))) for qk in q[1:]
               for p, env in edge_clearance_points(dyn, T, qk))
     assert low >= -1e-6                                  # with the planner's margin (EDGE_MARGIN of a rise)
+    assert res.report["settings"]["edge_clearance"] is True
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+
+    ap = build_parser()
+    argv = ["plan", "finger_runner", "--terrain", "stairs:0.05,0.25,0.2,3"]
+    assert settings_from_args(m, ap.parse_args(argv + ["--edge-clearance"])).edge_clearance is True
+    assert settings_from_args(m, ap.parse_args(argv)).edge_clearance is False   # off by default
 
 
 def test_plot_and_animation_draw_the_terrain(stairs_plan, tmp_path):
