@@ -124,7 +124,7 @@ def edge_clearance_points(dyn: Dynamics, terrain, q) -> list[tuple[object, objec
     for b, end in dyn.segments:
         e = np.asarray(end, dtype=float)
         fr, env = segment_samples(float(np.linalg.norm(e)), terrain)
-        pts = ca.horzcat(*[P[:, b] + ca.mtimes(R[:, 3 * b:3 * b + 3], ca.DM(e * f)) for f in fr])
+        pts = ca.repmat(P[:, b], 1, len(fr)) + ca.mtimes(R[:, 3 * b:3 * b + 3], ca.DM(np.outer(e, fr)))
         out.append((pts, env))
     return out
 
@@ -134,18 +134,17 @@ def edge_gap(p, terrain, env, margin: float = EDGE_MARGIN):
     envelope ``env`` less ``margin`` x (the envelope's height above the terrain) / the rise, so a
     point near an edge (where the envelope stands a full rise above the surface) clears the corner by
     ``margin`` rises, and one over a tread away from edges only has to stand on it."""
-    k = margin if terrain.has_edges else 0.0
     ge = env.gap(p)
-    return (1.0 + k) * ge - k * terrain.gap(p)
+    return (1.0 + margin) * ge - margin * terrain.gap(p)
 
 
 def edge_clearance_rows(x: IntervalSymbols) -> list[Row]:
     """On stairs, points along every limb segment clear of the stairs' edges (``edge_clearance_points``,
     ``edge_gap``) at node k+1: the joints and contacts above the surface do not keep a shin from cutting
     a stair's corner between a knee over one tread and a foot on the next."""
-    t = x.settings.terrain
     if not x.settings.edge_clearance:
         return []
+    t = x.settings.terrain
     return [("edge_clearance", edge_gap(p, t, env).T, 0.0, np.inf) for p, env in edge_clearance_points(x.dyn, t, x.qk1)]
 
 

@@ -321,34 +321,27 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     stages = []
     deadline = None if s.max_time is None else time.monotonic() + s.max_time
     interrupted = False
+    seed, seeded = None, None
     if warm_start is None and sagittal_seed_applies(s):
         seed = _sagittal_seed(m, s, deadline, quiet)
-        if seed is not None:
-            stages += [dict(st, stage="sagittal " + st["stage"]) for st in seed.report["stages"]]
-            if seed.interrupted:     # stopped there: the sagittal iterate, lifted into 3d, is the result
-                vals = values_from_trajectory(seed.trajectory, fine)
-                traj = trajectory_from_values(m, fine, vals, s.task)
-                return _finish(m, s, fine, dyn, traj, vals, stages, out, f"{seed.status} (in the sagittal stage)",
-                               False, True, t_dyn, t_nlp, t_all)
-            if seed.converged:
-                warm_start = seed.trajectory
-                _log("  3d stage: on from the sagittal plan, lifted into 3d", quiet)
-            else:
-                _log(f"  sagittal stage: IPOPT did not succeed ({seed.status}); 3d from its own coarse stage", quiet)
+        seeded = ("sagittal", "3d stage: on from the sagittal plan, lifted into 3d", "3d from its own coarse stage")
     elif warm_start is None and edge_seed_applies(s):
         seed = _edge_free_seed(m, s, deadline, quiet)
-        stages += [dict(st, stage="edge-free " + st["stage"]) for st in seed.report["stages"]]
-        if seed.interrupted:       # stopped there: its iterate is the result
+        seeded = ("edge-free", "edge stage: on from the edge-free plan, limbs and feet now clear the stair edges",
+                  "planning with the edges from the seed")
+    if seed is not None:
+        name, on, fallback = seeded
+        stages += [dict(st, stage=f"{name} " + st["stage"]) for st in seed.report["stages"]]
+        if seed.interrupted:     # stopped there: the seed's iterate (a sagittal one lifted into 3d) is the result
             vals = values_from_trajectory(seed.trajectory, fine)
             traj = trajectory_from_values(m, fine, vals, s.task)
-            return _finish(m, s, fine, dyn, traj, vals, stages, out, f"{seed.status} (in the edge-free stage)",
+            return _finish(m, s, fine, dyn, traj, vals, stages, out, f"{seed.status} (in the {name} stage)",
                            False, True, t_dyn, t_nlp, t_all, _seed_only)
         if seed.converged:
             warm_start = seed.trajectory
-            _log("  edge stage: on from the edge-free plan, limbs and feet now clear the stair edges", quiet)
+            _log(f"  {on}", quiet)
         else:
-            _log(f"  edge-free stage: IPOPT did not succeed ({seed.status}); planning with the edges from the seed",
-                 quiet)
+            _log(f"  {name} stage: IPOPT did not succeed ({seed.status}); {fallback}", quiet)
     with StopOnSignal() as stop:
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)

@@ -150,9 +150,11 @@ def _min_body_height(traj: Trajectory, dyn: Dynamics, q: np.ndarray, edges: bool
     if not edges or traj.terrain == FLAT_JSON:
         return low
     terrain = traj.terrain_model()
-    for qq in q[1:]:
-        for p, env in edge_clearance_points(dyn, terrain, qq):
-            low = min(low, float(np.min(np.asarray(edge_gap(np.array(p), terrain, env, margin=0.0)))))
+    per_node = [edge_clearance_points(dyn, terrain, qq) for qq in q[1:]]
+    for i in range(len(per_node[0]) if per_node else 0):      # one evaluation per segment, all nodes at once
+        env = per_node[0][i][1]
+        p = np.hstack([np.array(pts[i][0]) for pts in per_node])
+        low = min(low, float(np.min(np.asarray(edge_gap(p, terrain, env, margin=0.0)))))
     return low
 
 
