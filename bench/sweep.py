@@ -24,7 +24,7 @@ import numpy as np
 from bench.common import RESULTS, write
 from planner.errors import PlannerInputError
 from planner.nlp import METHOD_BAND
-from planner.plan import body_band, body_length, body_step, plan, plan_to_step_target
+from planner.plan import body_band, body_grf, body_length, body_step, plan, plan_to_step_target
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -162,7 +162,8 @@ def plan_creature(i: int, config: dict) -> dict:
             s = PlanSettings(nodes=config["nodes"], hm=h, distance=dist, integrator=config["integrator"],
                              no_slide=config["no_slide"], contact_at_start=config["land_first"],
                              energy_stage=config["energy"], max_loading_rate=config["max_loading_rate"], mode=mode,
-                             standing_start=config["standing_start"], landed_end=config["landed_end"])
+                             standing_start=config["standing_start"], landed_end=config["landed_end"],
+                             max_grf=body_grf(m))                  # as gaitforge plan: the cap for its limbs
             if config["band_per_length"] is not None:
                 s = s.with_(height_band=min(METHOD_BAND, config["band_per_length"] * body_length(m, mode)))
             else:                                            # as gaitforge plan: the band for its size

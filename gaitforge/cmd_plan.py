@@ -7,8 +7,8 @@ from pathlib import Path
 
 from gaitforge import exitcodes
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
-from planner.nlp import METHOD_BAND
-from planner.plan import REPLAYED_FROUDE, body_band, body_step, plan, plan_to_step_target, reach_nodes
+from planner.nlp import METHOD_BAND, METHOD_GRF
+from planner.plan import REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_to_step_target, reach_nodes
 from planner.settings import PlanSettings
 from planner.step_accuracy import METHOD_STEP, finer_step
 from planner.transcription import TRANSCRIPTIONS
@@ -51,7 +51,8 @@ def register(sub) -> None:
                    "collocation transcriptions and reach tasks only, and without the loading-rate limit; experimental: it "
                    "does not converge on these problems yet)")
     p.add_argument("--max-grf", type=float, metavar="BW",
-                   help="peak normal force of any one contact, in body weights (default from the character, 3)")
+                   help="peak normal force of any one contact, in body weights (default from the character, else 3 "
+                        "on one or two limbs and 5 shared by more: 1.25 for a quadruped; 3 with --servos)")
     p.add_argument("--max-froude", type=float, metavar="F",
                    help="reach: mean speed at most sqrt(F g L), L the body's length scale (base height above its "
                         "lowest contact; default from the character, 0.4); without --nodes the horizon grows to fit "
@@ -161,7 +162,8 @@ def settings_from_args(m, args) -> PlanSettings:
         else body_band(m, mode, terrain),
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
-        max_grf=args.max_grf if args.max_grf is not None else d.max_grf,
+        max_grf=args.max_grf if args.max_grf is not None else d.max_grf if d.max_grf is not None
+        else servo_or_body_grf(m, args),
         max_froude=_froude(args.max_froude if getattr(args, "max_froude", None) is not None else d.max_froude),
         load_share=args.load_share if args.load_share is not None else d.load_share,
         friction_needs_contact=getattr(args, "friction_needs_contact", PlanSettings.friction_needs_contact),
@@ -172,6 +174,13 @@ def settings_from_args(m, args) -> PlanSettings:
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
         terrain=terrain).validate()
+
+
+def servo_or_body_grf(m, args) -> float:
+    """The per-contact force cap when neither the command line nor the character file gives one: the
+    body's (``body_grf``: 3 body weights on one or two limbs, else 5 shared by them), or with --servos the 3 body
+    weights its servo walk was measured with (``make demo``; bench/NOTES.md, seventeenth session)."""
+    return METHOD_GRF if getattr(args, "servos", None) is not None else body_grf(m)
 
 
 MAX_AUTO_NODES = 2000   # the most nodes the speed limit may add unasked (a 40 s horizon at 20 ms)

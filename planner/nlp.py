@@ -271,6 +271,22 @@ def nominal_band(length: float) -> float:
     return min(METHOD_BAND, BAND_PER_LENGTH * float(length))
 
 
+METHOD_GRF = 3.0         # body weights: the most one contact may take by default (a running biped's foot)
+LIMBS_GRF = 5.0          # body weights: with more than two limbs, the caps of all of them together
+
+
+def nominal_grf(limbs: int) -> float:
+    """The peak normal force per contact (body weights) for a body whose contacts sit on ``limbs``
+    bodies. On one or two a running body stands on one limb at a time, which takes the whole stance
+    load: ``METHOD_GRF`` (a running human's foot peaks near 2.5 body weights). On more, stances
+    overlap and share it: ``LIMBS_GRF`` between them (1.67 for three, 1.25 for four, 0.83 for six; a
+    trotting dog's forefoot peaks near 1.1). At 3 body weights per foot every Canine 8 m reach fell
+    within a second in MuJoCo; at 1.25 and 1.0 they run without a fall (bench/NOTES.md, seventeenth
+    session)."""
+    n = max(1, int(limbs))
+    return METHOD_GRF if n <= 2 else LIMBS_GRF / n
+
+
 def reach_length(s: PlanSettings) -> float:
     """How far a reach task goes in the plane, m (to its goal point, else its distance)."""
     return math.hypot(*s.goal) if s.goal is not None else s.distance

@@ -15,7 +15,7 @@ from planner.errors import ImpossibleTaskError, PlannerError, WarmStartError
 from planner.gains import Gains
 from planner.guess import default_guess, fill_extra, gait_guess, resample, settle_contacts
 from planner.ipopt import StopOnSignal, solve
-from planner.nlp import (NLP, build_nlp, characteristic_length, initial_pose, min_duration, nominal_band,
+from planner.nlp import (NLP, build_nlp, characteristic_length, initial_pose, min_duration, nominal_band, nominal_grf,
                          reach_length)
 from planner.residuals import TOLERANCES, compute_residuals
 from planner.settings import PlanSettings
@@ -285,6 +285,12 @@ def body_band(m: Morphology, mode: str = PlanSettings.mode, terrain=None) -> flo
     """The base height band (m) for ``m`` when its character file gives none: ``nominal_band`` of its
     length scale (``body_length``), 0.4 m from a 0.8 m length scale up."""
     return nominal_band(body_length(m, mode, terrain))
+
+
+def body_grf(m: Morphology) -> float:
+    """The peak normal force per contact (body weights) for ``m`` when its character file gives none:
+    ``nominal_grf`` of the number of bodies its contacts sit on (a foot's heel and toe are one limb)."""
+    return nominal_grf(len({c.body for c in m.contacts}))
 
 
 def reach_nodes(m: Morphology, s: PlanSettings) -> int:

@@ -22,7 +22,8 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
                                          # half the base's height above its feet, at most 0.4 m
     nodes = 150; hm = 0.02; friction_directions = 10   # hm s; without it 20 ms for a body whose base stands
                                          # 0.4 m or more above its feet, less for a smaller one (sqrt of the size)
-    max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit)
+    max_grf = 3.0; max_loading_rate = 60.0   # body weights, body weights per second (0: no limit);
+                                         # without max_grf 3 on one or two limbs, else 5 shared
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
 """

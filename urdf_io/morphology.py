@@ -74,7 +74,8 @@ class PlanningDefaults:
     length scale up to 0.4 m, planner.plan.body_band); ``mu`` friction coefficient;
     ``distance`` m; ``speed`` m/s; ``nodes`` time steps; ``hm`` s, the nominal step (each step is a
     scaled ``hm``; None: from the body's size, 20 ms from a 0.4 m length scale up, planner.plan.body_step); ``friction_directions`` edges of the linearised friction cone in 3d; ``max_grf``
-    the peak normal force of one contact, body weights; ``max_loading_rate`` how fast it may change,
+    the peak normal force of one contact, body weights (None: from the number of limbs the contacts
+    sit on, planner.plan.body_grf); ``max_loading_rate`` how fast it may change,
     body weights per second (0: no limit); ``load_share`` each contact's least share of an equal split of
     the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
     sqrt(max_froude g L), L the body's length scale (0: no limit)."""
@@ -87,7 +88,8 @@ class PlanningDefaults:
     nodes: int = 150
     hm: float | None = None            # s; None: from the body's size (planner.plan.body_step)
     friction_directions: int = 10
-    max_grf: float = 3.0               # body weights: peak normal force of any one contact
+    max_grf: float | None = None       # body weights: peak normal force of any one contact; None: from
+                                       # the number of limbs (planner.plan.body_grf: 3 for two, 1.25 for four)
     max_loading_rate: float = 60.0     # body weights per second: how fast it may change (0: no limit)
     load_share: float = 0.0            # each contact's least share of an equal split of the body weight (0: no rule)
     max_froude: float = 0.4            # a reach's mean speed^2 / (g L) at most this (0: no limit): faster plans

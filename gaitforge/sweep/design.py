@@ -12,7 +12,7 @@ import numpy as np
 from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.spec import SweepSpec, Vary
 from planner.errors import PlannerInputError
-from planner.plan import body_band, body_step
+from planner.plan import body_band, body_grf, body_step
 from planner.settings import PlanSettings
 from urdf_io import variants
 from urdf_io.errors import VariantError
@@ -36,7 +36,8 @@ class Design:
 def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     """The character's planning defaults, overridden by the spec's [plan] (cycle: 40 nodes by default,
     as `gaitforge plan --cycle`; a character file without hm gets the base character's step for its size,
-    planner.plan.body_step, for every design, and one without height_band its band, planner.plan.body_band;
+    planner.plan.body_step, for every design, one without height_band its band, planner.plan.body_band, and
+    one without max_grf its force cap, planner.plan.body_grf;
     max_loading_rate 0 is no limit, and none by default with solver fatrop, as on the command line). The contact rules are the settings' defaults, also for a servo
     vary (`gaitforge plan --servos` keeps the first round's; give them in [plan] to match it)."""
     d = m.planning
@@ -47,7 +48,7 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     band = d.height_band if d.height_band is not None else body_band(m, d.plane)
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=band,
-                     max_grf=d.max_grf, load_share=d.load_share)
+                     max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
