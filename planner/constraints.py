@@ -44,6 +44,7 @@ class IntervalSymbols:
     tau_max: np.ndarray
     dirs: np.ndarray    # K x 2 unit tangential directions
     inv_row: np.ndarray  # 1 / dynamics row scale, nq
+    band: tuple[float, float] = (-np.inf, np.inf)   # the base's height above the terrain under it, m
 
     @property
     def dt(self):
@@ -247,7 +248,45 @@ def actuator_rows(x: IntervalSymbols) -> list[Row]:
     return [("torque_speed", u + k * ca.vertcat(*[v[nb + i] for i in cols]), -ef, ef) for v in vs]
 
 
-INTERVAL_FAMILIES = (integration_rows, dynamics_rows, clearance_rows, edge_clearance_rows, contact_rows, friction_rows, actuator_rows)
+def swing_rows(x: IntervalSymbols) -> list[Row]:
+    """A foot that moves along the ground over a step leaves or meets it at an angle: the heights above
+    the terrain at the step's two nodes sum to at least ``swing_clearance`` x the contact's tangential
+    travel over the step, gap_k + gap_k+1 >= alpha (sqrt(|dp_t|^2 + d^2) - d), d = 1e-3 L smoothing the
+    norm at rest. A stance foot does not travel (no_slide), so the row is idle there; a foot that skims
+    forward a fraction of a millimetre over the ground, which a replay's few millimetres of tracking
+    error turn into a stubbed toe, must lift first. alpha = 0.5 is a 27 degree lift-off and touch-down."""
+    a = x.settings.swing_clearance
+    if not a or not x.fn.shape[0]:
+        return []
+    t = x.settings.terrain
+    p0, p1 = x.dyn.contact_pos(x.qk), x.dyn.contact_pos(x.qk1)
+    d = p1 - p0
+    if t.is_flat:
+        dt2 = ca.sum1(d[0:2, :] ** 2) if x.settings.mode == "3d" else d[0, :] ** 2
+    else:   # the travel in the terrain's tangent plane under each contact
+        n, _, _ = x.terrain_frame()
+        dn = ca.sum1(d * n)
+        dt2 = ca.sum1(d ** 2) - dn ** 2
+    delta = 1e-3 * x.length
+    travel = ca.sqrt(dt2 + delta ** 2) - delta
+    return [("swing", (t.gap(p0) + t.gap(p1) - a * travel).T, 0.0, np.inf)]
+
+
+def band_rows(x: IntervalSymbols) -> list[Row]:
+    """On a terrain, the base's height band rides on the ground under it: at node k+1, base_z - h(base_x,
+    base_y) within ``band`` (the start's height above the terrain +- height_band). The variables' own
+    bounds on base_z are widened by the route's whole rise and fall, so without this row a base at the
+    top of a slope could sink to the slope itself (the Canine's 4 m up 10 degrees ended lying on it, its
+    knees on the surface; bench/NOTES.md, eighteenth session)."""
+    if x.settings.terrain.is_flat:
+        return []
+    names = list(x.dyn.layout.q_names)
+    y = x.qk1[names.index("base_y")] if "base_y" in names else 0.0
+    p = ca.vertcat(x.qk1[names.index("base_x")], y, x.qk1[names.index("base_z")])
+    return [("band", x.settings.terrain.gap(p), x.band[0], x.band[1])]
+
+
+INTERVAL_FAMILIES = (integration_rows, dynamics_rows, band_rows, clearance_rows, edge_clearance_rows, contact_rows, swing_rows, friction_rows, actuator_rows)
 
 
 def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0, grade: float = 0.0) -> list[Row]:

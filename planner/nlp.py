@@ -331,8 +331,9 @@ def _local_layout(nq: int, nj: int, nc: int, K: int, n_extra: int) -> list[tuple
 
 
 def interval_symbols(m: Morphology, dyn: Dynamics, s: PlanSettings, sc: Scales, dirs: np.ndarray,
-                     trans: Transcription) -> tuple[ca.SX, IntervalSymbols]:
-    """(loc, symbols): one interval's local variable vector and its named parts."""
+                     trans: Transcription, q_init: np.ndarray | None = None) -> tuple[ca.SX, IntervalSymbols]:
+    """(loc, symbols): one interval's local variable vector and its named parts. ``q_init``: the start
+    pose (default ``initial_pose``), whose base height above the terrain centres the band."""
     lay = dyn.layout
     nq, nj, nc, K = lay.nq, lay.nj, len(m.contacts), len(dirs)
     local = _local_layout(nq, nj, nc, K, trans.n_extra(nq))
@@ -341,12 +342,21 @@ def interval_symbols(m: Morphology, dyn: Dynamics, s: PlanSettings, sc: Scales, 
     for name, n in local:
         lv[name] = loc[o:o + n]
         o += n
+    q0 = q_init if q_init is not None else initial_pose(m, dyn, s.terrain)
     x = IntervalSymbols(
         qk=lv["xa"][:nq], vk=lv["xa"][nq:], qk1=lv["xb"][:nq], vk1=lv["xb"][nq:], u=lv["u"], fn=lv["fn"],
         beta=ca.reshape(lv["beta"], K, nc), gamma=lv["gamma"], h=lv["h"][0], eps=lv["eps"][0], extra=lv["acc"],
         settings=s, dyn=dyn, trans=trans, mg=sc.mg, length=sc.length, tau_max=sc.tau_max, dirs=dirs,
-        inv_row=1.0 / row_scales(lay, dyn.sliders, sc.mg, sc.length))
+        inv_row=1.0 / row_scales(lay, dyn.sliders, sc.mg, sc.length), band=_terrain_band(lay, s, q0))
     return loc, x
+
+
+def _terrain_band(lay, s: PlanSettings, q_init: np.ndarray) -> tuple[float, float]:
+    """The base's height above the terrain (m) that ``band_rows`` keeps: the start's, +- height_band."""
+    iq = {n: i for i, n in enumerate(lay.q_names)}
+    p0 = np.array([[q_init[iq["base_x"]]], [q_init[iq["base_y"]] if "base_y" in iq else 0.0], [q_init[iq["base_z"]]]])
+    rel0 = float(np.asarray(s.terrain.gap(p0)).ravel()[0])
+    return rel0 - s.height_band, rel0 + s.height_band
 
 
 def plan_scales(m: Morphology, dyn: Dynamics, q_init: np.ndarray) -> Scales:
@@ -394,7 +404,7 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     tau_dm = ca.DM(sc.tau_max)
 
     # ---- one interval's rows, as a function of its own variables ---------------------------------
-    loc, xs = interval_symbols(m, dyn, s, sc, dirs, trans)
+    loc, xs = interval_symbols(m, dyn, s, sc, dirs, trans, q_init)
     rows_k, lo_k, hi_k, group_k = [], [], [], []
     for family in INTERVAL_FAMILIES:
         for name, expr, lo, hi in family(xs):

@@ -100,6 +100,9 @@ class PlanSettings:
     slip_rows: str = "dissipation"         # 3d friction complementarity: one row per contact, mu F_z gamma +
                                            # v_t . F_t <= eps ("dissipation"), or K + 1 rows ("per_direction");
                                            # sagittal plans always take the K + 1 = 3 rows
+    swing_clearance: float = 0.0           # feet that travel over a step lift off and touch down at least at this
+                                           # slope: gap_k + gap_k+1 >= this x tangential travel (0: no rows;
+                                           # planner.constraints.swing_rows)
     turn_rate: float = 0.0                 # cycle, 3d: yaw rate, rad/s; the loop ends rotated by turn_rate x T
 
     def hover_load(self, fn, friction):
@@ -183,6 +186,9 @@ class PlanSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 bad(name, "must be a non-negative number")
+        if not (isinstance(self.swing_clearance, (int, float)) and math.isfinite(self.swing_clearance)
+                and 0.0 <= self.swing_clearance <= 10.0):
+            bad("swing_clearance", "must be a number from 0 (no rule) to 10 (a lift-off slope, rise per metre of travel)")
         if not (math.isfinite(self.pitch_limit) and 0 < self.pitch_limit <= 1.5):
             bad("pitch_limit", "must be in (0, 1.5] rad")
         if not (isinstance(self.friction_directions, int) and self.friction_directions >= 1):
