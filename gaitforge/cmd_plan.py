@@ -109,7 +109,8 @@ def register(sub) -> None:
                         "replay that verifies: README, terrain)")
     p.add_argument("--swing-clearance", type=float, metavar="A",
                    help="feet that travel along the ground over a step lift off and touch down at least at slope A "
-                        "(the step's two heights above the terrain sum to A x its tangential travel; 0: no rule)")
+                        "(the step's two heights above the terrain sum to A x its tangential travel; default: the "
+                        "character's [planning] swing_clearance, else 0: no rule)")
     p.set_defaults(slide=None, contact_at_start=None, standing_start=None, landed_end=None)     # None: the default rules (contact_rules)
     p.add_argument("--coarse", type=int, default=3, help="coarse-to-fine factor (1 = solve at full size at once)")
     p.add_argument("--warm-start", type=Path, help="an earlier trajectory.npz (any node count) to start from")
@@ -172,7 +173,8 @@ def settings_from_args(m, args) -> PlanSettings:
         friction_needs_contact=getattr(args, "friction_needs_contact", PlanSettings.friction_needs_contact),
         sagittal_seed=getattr(args, "sagittal_seed", PlanSettings.sagittal_seed),
         edge_clearance=getattr(args, "edge_clearance", PlanSettings.edge_clearance),
-        swing_clearance=getattr(args, "swing_clearance", None) or PlanSettings.swing_clearance,
+        swing_clearance=args.swing_clearance if getattr(args, "swing_clearance", None) is not None
+        else d.swing_clearance,
         **contact_rules(args, d),
         effort_fraction=args.effort_fraction, energy_stage=args.energy,
         coarse_factor=args.coarse, tol=args.tol,

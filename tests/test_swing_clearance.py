@@ -112,3 +112,33 @@ def test_a_slope_plan_with_swing_clearance_lifts_its_feet(tmp_path, _private_dyn
     assert _margin(traj, 1.0).min() > -2e-3 * 0.5            # the norm's smoothing: at most d = 1e-3 L
     above = traj.base_pos[:, 2] - traj.terrain_model().heights_np(traj.base_pos[:, 0], traj.base_pos[:, 1])
     assert np.ptp(above) <= 2 * s.height_band + 1e-6
+
+
+def test_swing_clearance_from_the_command_line_and_the_character_file(tmp_path):
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from planner.errors import PlannerInputError
+    from planner.settings import PlanSettings
+    from urdf_io import characters_dir, load_character
+    from urdf_io.errors import CharacterFileError
+    from urdf_io.writer import character_toml
+
+    runner = load_character("finger_runner")
+    ap = build_parser()
+    assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner"])).swing_clearance == 0.0
+    assert settings_from_args(runner, ap.parse_args(["plan", "finger_runner", "--swing-clearance", "1"])).swing_clearance == 1.0
+    with pytest.raises(PlannerInputError, match="--swing-clearance"):
+        PlanSettings(swing_clearance=-0.5).validate()
+    src = characters_dir() / "finger_runner" / "finger_runner.toml"
+    text = src.read_text().replace('urdf = "', f'urdf = "{src.parent}/', 1)
+    toml = tmp_path / "fr.toml"
+    toml.write_text(text.replace("[planning]", "[planning]\nswing_clearance = 0.8", 1))
+    m = load_character(toml)
+    assert m.planning.swing_clearance == 0.8
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml)])).swing_clearance == 0.8
+    assert settings_from_args(m, ap.parse_args(["plan", str(toml), "--swing-clearance", "0"])).swing_clearance == 0.0
+    assert "swing_clearance = 0.8" in character_toml(m, "fr.urdf")
+    assert "swing_clearance" not in character_toml(runner, "fr.urdf")
+    toml.write_text(text.replace("[planning]", "[planning]\nswing_clearance = 30", 1))
+    with pytest.raises(CharacterFileError, match="planning.swing_clearance"):
+        load_character(toml)

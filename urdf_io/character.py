@@ -26,6 +26,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
                                          # without max_grf 3 on one or two limbs, else 5 shared
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
+    swing_clearance = 1.0                # feet lift off and touch down at least at this slope (default 0: no rule)
 """
 from __future__ import annotations
 
@@ -59,7 +60,8 @@ JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
-                  "max_loading_rate": float, "load_share": float, "max_froude": float, "terrain": dict}
+                  "max_loading_rate": float, "load_share": float, "max_froude": float, "swing_clearance": float,
+                  "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 
 
@@ -337,6 +339,9 @@ def load_toml(path: str | Path) -> Morphology:
             pk[k] = _num(v, file, f"planning.{k}")
             if pk[k] < 0:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is negative")
+            if k == "swing_clearance" and pk[k] > 10:
+                raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 10 (a lift-off slope: rise per "
+                                           "metre a foot travels along the ground over a step)")
             if k == "load_share" and pk[k] > 1:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 1 (the share of an equal split "
                                            "of the body weight each contact carries)")

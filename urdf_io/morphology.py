@@ -78,7 +78,8 @@ class PlanningDefaults:
     sit on, planner.plan.body_grf); ``max_loading_rate`` how fast it may change,
     body weights per second (0: no limit); ``load_share`` each contact's least share of an equal split of
     the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
-    sqrt(max_froude g L), L the body's length scale (0: no limit)."""
+    sqrt(max_froude g L), L the body's length scale (0: no limit); ``swing_clearance`` the least slope at
+    which a foot that travels along the ground over a step leaves or meets it (0: no rule)."""
 
     plane: str = "sagittal"
     height_band: float | None = None   # m; None: from the body's size (planner.plan.body_band)
@@ -94,6 +95,7 @@ class PlanningDefaults:
     load_share: float = 0.0            # each contact's least share of an equal split of the body weight (0: no rule)
     max_froude: float = 0.4            # a reach's mean speed^2 / (g L) at most this (0: no limit): faster plans
                                        # fell in MuJoCo (bench/NOTES.md, eleventh and twelfth sessions)
+    swing_clearance: float = 0.0       # feet lift off and touch down at least at this slope (0: no rule)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

@@ -148,6 +148,8 @@ def character_toml(m: Morphology, urdf_name: str) -> str:
               "max_loading_rate", "load_share", "max_froude"):
         if getattr(p, k) is not None:       # hm None: from the body's size, so left out
             lines.append(f"{k} = {_toml_value(getattr(p, k))}")
+    if p.swing_clearance:
+        lines.append(f"swing_clearance = {_toml_value(p.swing_clearance)}")
     if p.terrain:
         lines.append("terrain = { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in p.terrain) + " }")
     return "\n".join(lines) + "\n"

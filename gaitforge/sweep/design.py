@@ -48,7 +48,8 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     band = d.height_band if d.height_band is not None else body_band(m, d.plane)
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=band,
-                     max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share)
+                     max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share,
+                     swing_clearance=d.swing_clearance)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
