@@ -352,11 +352,14 @@ def interval_symbols(m: Morphology, dyn: Dynamics, s: PlanSettings, sc: Scales, 
 
 
 def _terrain_band(lay, s: PlanSettings, q_init: np.ndarray) -> tuple[float, float]:
-    """The base's height above the terrain (m) that ``band_rows`` keeps: the start's, +- height_band."""
+    """The base's height above the terrain (m) that ``band_rows`` keeps: the start's, +- height_band, and
+    on stairs +- a rise more (the ground under the base jumps by a rise at each edge it passes over; a
+    band narrower than half a rise would have no height on both sides of the edge)."""
     iq = {n: i for i, n in enumerate(lay.q_names)}
     p0 = np.array([[q_init[iq["base_x"]]], [q_init[iq["base_y"]] if "base_y" in iq else 0.0], [q_init[iq["base_z"]]]])
     rel0 = float(np.asarray(s.terrain.gap(p0)).ravel()[0])
-    return rel0 - s.height_band, rel0 + s.height_band
+    half = s.height_band + (abs(s.terrain.rise) if s.terrain.has_edges else 0.0)
+    return rel0 - half, rel0 + half
 
 
 def plan_scales(m: Morphology, dyn: Dynamics, q_init: np.ndarray) -> Scales:

@@ -79,6 +79,8 @@ def test_the_base_band_rides_on_the_terrain():
     assert float(f(_step(dyn, q0, loc, 2.0, 2.0 * g))) == pytest.approx(rel0, abs=1e-9)  # 2 m on, as high above it
     assert float(f(_step(dyn, q0, loc, 3.0, 0.0))) < lo      # the start's height 3 m on: below the slope
     assert not band_rows(_interval("sagittal", "flat")[3])    # flat ground: the variables' bounds do it
+    st = _interval("sagittal", "stairs:0.3,0.5,0.5,4")[3]    # a rise over the base's band: the band takes it too
+    assert st.band[1] - st.band[0] == pytest.approx(2 * (st.settings.height_band + 0.3))
 
 
 def _margin(traj: Trajectory, a: float) -> np.ndarray:
