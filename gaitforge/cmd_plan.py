@@ -406,6 +406,9 @@ def run(args) -> int:
               f"{loads['peak_loading_rate_bw_per_s']:.0f} bw/s, all feet off the ground "
               f"{100 * loads['airborne_fraction']:.0f}% of the time; duty factor "
               + ", ".join(f"{n} {c['duty_factor']:.2f}" for n, c in loads["contacts"].items()))
+        if s.task == "reach" and loads.get("end_flight_s", 0.0) > 0.0 and loads.get("end_base_vz", 0.0) < 0.0:
+            print(f"  the reach ends mid-fall: no foot loaded for its last {loads['end_flight_s']:.2f} s, the base "
+                  f"falling at {-loads['end_base_vz']:.2f} m/s at the end (--landed-end: it ends on its feet)")
     held = rep.get("held_joints")
     if held and held["joints"]:
         worst = max(held["joints"].items(), key=lambda kv: kv[1]["peak_abs_torque_Nm"])

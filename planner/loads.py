@@ -11,7 +11,10 @@ weights (m g, m the character's mass).
   fall the unloading rate (a positive number). A cycle (``task == 'cycle'``) also counts the change
   from its last step back to its first;
 - duty factor: the share of the plan's time with F_n > ``threshold`` body weights (default 5%);
-- airborne fraction: the share of the time with every contact at or below that.
+- airborne fraction: the share of the time with every contact at or below that;
+- the end's flight: the time at the plan's end with no contact loaded, and the base's vertical velocity
+  at its last node (m/s, up positive): a reach whose end is a fall (the optimum of a horizon that stops
+  there) shows a flight and a falling base.
 """
 from __future__ import annotations
 
@@ -42,6 +45,8 @@ class Loads:
     threshold_bw: float
     contacts: tuple[ContactLoad, ...]
     airborne_fraction: float              # share of the time with no contact loaded, 0..1
+    end_flight_s: float = 0.0             # s with no contact loaded at the plan's end
+    end_base_vz: float = 0.0              # m/s, the base's vertical velocity at the last node (up +)
 
     @property
     def peak_normal_bw(self) -> float:
@@ -60,6 +65,7 @@ class Loads:
     def to_dict(self) -> dict:
         """Strict-JSON data: per contact by name, and the worst over the contacts."""
         return {"threshold_bw": float(self.threshold_bw), "airborne_fraction": float(self.airborne_fraction),
+                "end_flight_s": float(self.end_flight_s), "end_base_vz": float(self.end_base_vz),
                 "peak_normal_bw": float(self.peak_normal_bw),
                 "peak_loading_rate_bw_per_s": float(self.peak_loading_rate_bw_per_s),
                 "contacts": {c.name: {k: float(v) for k, v in asdict(c).items() if k != "name"}
@@ -97,5 +103,10 @@ def contact_loads(traj: Trajectory, threshold_bw: float = LOADED_BW) -> Loads:
             peak_unloading_rate_bw_per_s=float(max(-rate[:, c].min(), 0.0)) if pairs else 0.0,
             duty_factor=t_on / T,
             mean_loaded_bw=float((fz[loaded[:, c], c] * h[loaded[:, c]]).sum() / t_on) if t_on > 0 else 0.0))
-    air = float(h[~loaded.any(axis=1)].sum()) / T
-    return Loads(threshold_bw=float(threshold_bw), contacts=tuple(out), airborne_fraction=air)
+    none = ~loaded.any(axis=1)
+    air = float(h[none].sum()) / T
+    last = np.flatnonzero(~none)
+    end_flight = float(h[last[-1] + 1:].sum()) if len(last) else T
+    vz = float(traj.qd[-1, traj.q_names.index("base_z")]) if "base_z" in traj.q_names else 0.0
+    return Loads(threshold_bw=float(threshold_bw), contacts=tuple(out), airborne_fraction=air,
+                 end_flight_s=end_flight, end_base_vz=vz)

@@ -50,6 +50,22 @@ def test_a_hand_made_force_profile():
     assert loads.airborne_fraction == pytest.approx((0.01 + 0.03) / T)
     assert loads.contact("lh_foot").duty_factor == 0.0 and loads.contact("lh_foot").peak_normal_bw == 0.0
     assert loads.peak_normal_bw == pytest.approx(3.0)
+    assert loads.end_flight_s == pytest.approx(0.03)          # the last step: nothing loaded
+    assert loads.end_base_vz == 0.0
+
+
+def test_a_plan_that_ends_falling_shows_its_final_flight():
+    h = np.full(6, 0.02)
+    fz = np.zeros((6, 4))
+    fz[:3] = 0.25
+    traj = _synthetic(fz, h)
+    iz = traj.q_names.index("base_z")
+    qd = traj.qd.copy()
+    qd[-1, iz] = -1.5
+    loads = contact_loads(replace(traj, qd=qd))
+    assert loads.end_flight_s == pytest.approx(0.06) and loads.end_base_vz == pytest.approx(-1.5)
+    assert contact_loads(_synthetic(np.full((6, 4), 0.25), h)).end_flight_s == 0.0
+    assert json.loads(json.dumps(loads.to_dict()))["end_flight_s"] == pytest.approx(0.06)
 
 
 def test_standing_still_on_four_feet_is_never_airborne():
