@@ -67,7 +67,11 @@ def register(sub) -> None:
     p.add_argument("--smooth", type=float, default=0.0, metavar="W",
                    help="penalise torque changes between steps with weight W (e.g. 0.1): less chatter, "
                         "lower cost of transport, about 1.3x solve time")
-    p.add_argument("--energy", action="store_true", help="second stage: minimise sum tau^2 h at the stage-1 eps")
+    energy = p.add_mutually_exclusive_group()
+    energy.add_argument("--energy", dest="energy", action="store_true", default=None,
+                        help="second stage: minimise sum tau^2 h at the stage-1 eps (default from the character's "
+                             "[planning] energy, else off)")
+    energy.add_argument("--no-energy", dest="energy", action="store_false", help="no energy stage")
     rules = p.add_mutually_exclusive_group()
     rules.add_argument("--no-slide", dest="slide", action="store_false",
                        help="loaded feet must not slide (the default, except with --servos)")
@@ -176,7 +180,7 @@ def settings_from_args(m, args) -> PlanSettings:
         swing_clearance=args.swing_clearance if getattr(args, "swing_clearance", None) is not None
         else d.swing_clearance,
         **contact_rules(args, d),
-        effort_fraction=args.effort_fraction, energy_stage=args.energy,
+        effort_fraction=args.effort_fraction, energy_stage=args.energy if args.energy is not None else d.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
         terrain=terrain).validate()

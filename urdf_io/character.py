@@ -27,6 +27,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
     swing_clearance = 1.0                # feet lift off and touch down at least at this slope (default 0: no rule)
+    energy = true                        # a second stage lowers the effort at the first stage's eps (default false)
 """
 from __future__ import annotations
 
@@ -61,7 +62,7 @@ INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
                   "max_loading_rate": float, "load_share": float, "max_froude": float, "swing_clearance": float,
-                  "terrain": dict}
+                  "energy": bool, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 
 
@@ -327,6 +328,10 @@ def load_toml(path: str | Path) -> Morphology:
         v = planning[k]
         if typ is dict:
             pk[k] = _terrain_table(v, file, path.parent)
+        elif typ is bool:
+            if not isinstance(v, bool):
+                raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is not true or false")
+            pk[k] = v
         elif typ is str:
             if v not in ("sagittal", "3d"):
                 raise E.CharacterFileError(file, f"planning.{k}", f"'{v}' is not sagittal or 3d")

@@ -49,7 +49,7 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=band,
                      max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share,
-                     swing_clearance=d.swing_clearance)
+                     swing_clearance=d.swing_clearance, energy_stage=d.energy)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:

@@ -34,7 +34,8 @@ TOP_KEYS = {"character", "mode", "samples", "seed", "verify", "map", "plan", "va
 VARY_KEYS = {"name", "kind", "values", "range", "links", "link", "joints"}
 TARGET_KEY = {"scale_length": "links", "scale_mass": "links", "payload": "link", "effort_scale": "joints",
               "servo": "joints", "mu": None, "speed": None}
-# [plan] keys: a character file's [planning] names (plane for PlanSettings.mode) and PlanSettings' fields
+# [plan] keys: a character file's [planning] names (plane for PlanSettings.mode, energy for
+# PlanSettings.energy_stage) and PlanSettings' fields
 # that a TOML value can give; `mode` (the plane) and the debugging ones are left out
 _NOT_PLAN = {"mode", "verbose", "ipopt_options", "terrain", "goal"}   # terrain, goal: not TOML scalars
 PLAN_FIELDS = {f.name: f for f in fields(PlanSettings) if f.name not in _NOT_PLAN}
@@ -176,6 +177,11 @@ def _plan_items(d, path) -> tuple[tuple[str, object], ...]:
             if v not in ("sagittal", "3d"):
                 raise _err(path, field, f"{v!r} is not sagittal or 3d")
             out.append(("mode", v))
+            continue
+        if k == "energy":                                # a character file's name for energy_stage
+            if not isinstance(v, bool):
+                raise _err(path, field, f"{v!r} is not true or false")
+            out.append(("energy_stage", v))
             continue
         if k not in PLAN_FIELDS:
             hint = " (the plane is plan.plane)" if k == "mode" else ""
