@@ -191,6 +191,8 @@ TIGHTEN_MAX_ITER = 400  # iterations (the canine's 8 m sprint crept from eps 1.7
 TIGHTEN_LAST = 0.9  # the last resort stops at this share of the tolerance (rows hold to 1e-7 of eps)
 CAP_STEP = 5.0      # a capped stage bounds eps this many times lower than the last, down to the cap
 CAP_MAX_ITER = 300  # a capped stage that has not held its level by then is taken to fail
+ENERGY_MAX_ITER = 400  # the energy stage's budget: it converged in 105-317 on the four characters' plans, and
+                       # the Finger Runner's 8 m ran 772 to a failed restoration (bench/NOTES.md, nineteenth session)
 
 
 def _eps(nlp: NLP, x: np.ndarray) -> float:
@@ -453,7 +455,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             # then needs fewer iterations and stops at lower effort than from a cold start at mu 1e-4
             # (Finger Runner cycle 192 against 234 iterations, cost of transport 0.54 against 0.82;
             # Canine cycle 86 against 89, 0.96 against 1.12; bench/NOTES.md)
-            oe = solve(fine, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
+            energy_nlp = _resettled(fine, max_iter=min(s.max_iter, ENERGY_MAX_ITER))
+            oe = solve(energy_nlp, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
                        mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam)
             stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
                                  stage1_eps=float(vals1["eps"][0])))
@@ -468,6 +471,8 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
             elif oe.success:
                 x = oe.x
             else:
+                # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
+                # converges after 180 iterations, broke a residual at every limit from 10 to 170
                 status = f"{status} (energy stage: {oe.status}; stage-1 result kept)"
             interrupted = oe.halted
     vals = fine.vars.unpack(x)

@@ -58,3 +58,18 @@ def test_a_design_sweep_takes_the_base_characters_energy_and_its_plan_table_wins
     spec.write_text(spec.read_text().replace("energy_stage = false", "energy = 1"))
     with pytest.raises(SweepSpecError, match="plan.energy.*not true or false"):
         load_spec(spec)
+
+
+def test_the_energy_stage_stops_at_its_budget_and_the_plan_keeps_its_stage1_result(tmp_path, monkeypatch):
+    """The stage has ENERGY_MAX_ITER iterations (the Finger Runner's 8 m ran 772 to a failed
+    restoration); an iterate it stops at is not yet a plan, so the stage-1 result stays, and says so."""
+    import planner.plan as P
+    from planner.settings import PlanSettings
+
+    monkeypatch.setattr(P, "ENERGY_MAX_ITER", 10)
+    r = P.plan(load_character("finger_runner"), PlanSettings(nodes=20, distance=0.4, energy_stage=True), tmp_path,
+               quiet=True)
+    st = r.report["stages"][-1]
+    assert st["stage"] == "energy" and st["iterations"] == 10 and st["status"] == "Maximum_Iterations_Exceeded"
+    assert r.converged and "energy stage: Maximum_Iterations_Exceeded; stage-1 result kept" in r.status
+    assert r.report["effort_energy"] == pytest.approx(st["stage1_energy"], rel=1e-9)
