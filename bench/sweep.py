@@ -81,7 +81,7 @@ def random_creature(rng: np.random.Generator, idx: int):
 
 def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         integrator: str = PlanSettings.integrator, hm: float | None = None, no_slide: bool = PlanSettings.no_slide,
-        land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanSettings.energy_stage,
+        land_first: bool = PlanSettings.contact_at_start, energy: bool = PlanningDefaults.energy,
         max_loading_rate: float | None = PlanSettings.max_loading_rate, mode: str = PlanSettings.mode,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
         done: dict[str, dict] | None = None, on_row=None, overrides: dict | None = None,
@@ -245,7 +245,10 @@ def main(argv=None):
     ap.add_argument("--integrator", default=PlanSettings.integrator)
     ap.add_argument("--slide", action="store_true", help="as gaitforge plan --slide (the first round's rule)")
     ap.add_argument("--no-land-first", action="store_true", help="as gaitforge plan --no-land-first (the first round's)")
-    ap.add_argument("--energy", action="store_true", help="as gaitforge plan --energy")
+    en = ap.add_mutually_exclusive_group()
+    en.add_argument("--energy", dest="energy", action="store_true", default=PlanningDefaults.energy,
+                    help="as gaitforge plan --energy (the default, as for a character file without energy)")
+    en.add_argument("--no-energy", dest="energy", action="store_false", help="as gaitforge plan --no-energy")
     ap.add_argument("--max-loading-rate", type=float, default=PlanSettings.max_loading_rate,
                     help="as gaitforge plan --max-loading-rate (body weights per second; 0: no limit)")
     stand = ap.add_mutually_exclusive_group()
@@ -330,7 +333,7 @@ def _write(a, rate, rows: list[dict]) -> str:
         notes += "\nFailures by cause:\n" + "\n".join(f"- {c}: {n}" for c, n in causes.most_common()) + "\n"
     rules = "".join([f", {a.plane}" if a.plane != "sagittal" else "", ", --slide" if a.slide else "",
                      ", --no-land-first" if a.no_land_first else "",
-                     ", --energy" if a.energy else "", ", standing start" if a.standing_start else "",
+                     ", energy stage" if a.energy else ", no energy stage", ", standing start" if a.standing_start else "",
                      ", landed end" if a.landed_end else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit",
                      f", height band {a.band_per_length:g} L" if a.band_per_length else "",

@@ -29,7 +29,9 @@ def finger_runner():
         sk.segment(f"{side}_lower", f"{side}_upper", f"{side}_knee", length=0.25, mass=0.3, kind="knee",
                    lower=0.0, upper=2.6, effort=tau, velocity=30.0, damping=0.01, contact=f"{side}_tip")
     init = {"left_hip": -0.35, "left_knee": 0.7, "right_hip": -0.35, "right_knee": 0.7}
-    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02))
+    # no energy stage: its 8 m reach passes verify --perturb without it, and the stage ended there in a
+    # failed restoration after 772 iterations (bench/NOTES.md, nineteenth session)
+    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02, energy=False))
 
 
 def _quadruped(name, *, body_m, body_size, leg_len, leg_m, neck, head_m, tail, tau_hip, tau_knee,
@@ -71,6 +73,8 @@ def canine():
     """A medium dog, 25 kg: body, head, tail, four 2-segment legs = 11 links, 4 contacts."""
     sk = _quadruped("canine", body_m=16.0, body_size=(0.60, 0.22, 0.20), leg_len=(0.25, 0.25), leg_m=(1.2, 0.5),
                     neck=[(0.30, 2.5, 30.0)], head_m=None, tail=(0.30, 0.3, 5.0), tau_hip=60.0, tau_knee=60.0)
+    # the energy stage (the default) is what makes its 8 m reach pass with every mass 10% heavier: 99.1%,
+    # where without it that replay fell at 4.9 s, its knees planned at the effort reserve (nineteenth session)
     return sk.build(initial=_crouch(0.3), planning=PlanningDefaults(height_band=0.4, hm=0.02))
 
 
@@ -80,8 +84,10 @@ def giraffe():
                     leg_m=(14.0, 6.0), neck=[(0.70, 22.0, 2500.0), (0.70, 14.0, 1200.0), (0.45, 8.0, 300.0)],
                     head_m=None, tail=(0.70, 2.0, 60.0), tau_hip=3000.0, tau_knee=3000.0)
     # reaches within Froude 0.2, not the default 0.4: at 0.4 its 8 m does not converge, at 0.3 only in the
-    # last-resort cap stage (bench/NOTES.md, twelfth session)
-    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4, hm=0.02, max_froude=0.2))
+    # last-resort cap stage (bench/NOTES.md, twelfth session). No energy stage: with it the 8 m reach fell
+    # at 2.1 s (49.5%), without it it passes verify --perturb (nineteenth session)
+    return sk.build(initial=_crouch(0.2), planning=PlanningDefaults(height_band=0.4, hm=0.02, max_froude=0.2,
+                                                                  energy=False))
 
 
 def humanoid():
@@ -103,7 +109,9 @@ def humanoid():
                    kind="knee", effort=300.0, velocity=15.0, contact=f"{side}_foot")
     init = {"left_hip": -0.25, "left_knee": 0.45, "right_hip": -0.25, "right_knee": 0.45,
             "left_elbow": -0.6, "right_elbow": -0.6, "waist": 0.1}
-    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02))
+    # no energy stage: with it the 8 m reach ran 86.4% of its distance (short of the 90% band), without
+    # it it passes verify --perturb (bench/NOTES.md, nineteenth session)
+    return sk.build(initial=init, planning=PlanningDefaults(height_band=0.4, hm=0.02, energy=False))
 
 
 XM430_KG = 0.082           # ROBOTIS e-Manual: XM430-W350 mass
@@ -132,7 +140,10 @@ def servo_quad():
             sk.segment(f"{p}_lower", f"{p}_upper", f"{p}_knee", length=0.11, mass=0.035, radius=0.01,
                        kind=lower_kind, effort=XM430_STALL_NM, velocity=XM430_NO_LOAD_RAD_S, contact=f"{p}_foot")
     m = sk.build(initial=_crouch(0.5), planning=PlanningDefaults(plane="sagittal", height_band=0.08, mu=1.0,
-                                                                   distance=1.0, speed=0.3, nodes=40, hm=0.02))
+                                                                   distance=1.0, speed=0.3, nodes=40, hm=0.02,
+                                                                   # its walk through the servos was
+                                                                   # measured without the energy stage
+                                                                   energy=False))
     return _with_servo_at_end(m, [f"{e}_{s}_upper" for e in ("front", "hind") for s in ("left", "right")],
                               bracket_kg=0.025, length=0.10, servo_at=0.085)
 

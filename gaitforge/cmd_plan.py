@@ -69,8 +69,8 @@ def register(sub) -> None:
                         "lower cost of transport, about 1.3x solve time")
     energy = p.add_mutually_exclusive_group()
     energy.add_argument("--energy", dest="energy", action="store_true", default=None,
-                        help="second stage: minimise sum tau^2 h at the stage-1 eps (default from the character's "
-                             "[planning] energy, else off)")
+                        help="second stage: minimise sum tau^2 h at the stage-1 eps (the default, unless the "
+                             "character's [planning] has energy = false)")
     energy.add_argument("--no-energy", dest="energy", action="store_false", help="no energy stage")
     rules = p.add_mutually_exclusive_group()
     rules.add_argument("--no-slide", dest="slide", action="store_false",

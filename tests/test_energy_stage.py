@@ -1,7 +1,8 @@
 """Where the energy stage is asked for (planner.plan; PlanSettings.energy_stage): ``--energy`` /
-``--no-energy`` on the command line, else the character file's ``[planning] energy``, else off. The
-Canine's file asks for it (its 8 m reach passes every perturbation with it, bench/NOTES.md, nineteenth
-session); the other bundled characters do not."""
+``--no-energy`` on the command line, else the character file's ``[planning] energy``, else on (random
+creatures replay far more often with it, bench/NOTES.md, nineteenth session). The bundled Finger
+Runner, Humanoid, Giraffe and servo_quad files turn it off (their plans were measured better without
+it); the Canine's keeps it (its 8 m reach passes every perturbation only with it)."""
 from __future__ import annotations
 
 import pytest
@@ -18,7 +19,7 @@ def _energy(m, *argv) -> bool:
 
 
 @pytest.mark.parametrize("name, default", [("canine", True), ("finger_runner", False), ("humanoid", False),
-                                           ("giraffe", False)])
+                                           ("giraffe", False), ("servo_quad", False)])
 def test_the_command_line_wins_over_the_character_files_energy(name, default):
     m = load_character(name)
     assert m.planning.energy is default
@@ -30,14 +31,16 @@ def test_the_command_line_wins_over_the_character_files_energy(name, default):
 def test_energy_in_a_character_file_is_read_checked_and_written(tmp_path):
     src = characters_dir() / "finger_runner" / "finger_runner.toml"
     text = src.read_text().replace('urdf = "', f'urdf = "{src.parent}/', 1)
+    assert "energy = false" in text
     toml = tmp_path / "fr.toml"
-    toml.write_text(text.replace("[planning]", "[planning]\nenergy = true", 1))
+    toml.write_text(text.replace("energy = false", ""))           # a file that does not say: on
     m = load_character(toml)
     assert m.planning.energy is True and _energy(m) is True
-    assert "energy = true" in character_toml(m, "fr.urdf")
-    assert load_character(write_character(m, tmp_path / "copy", "fr2")).planning.energy is True
-    assert "energy" not in character_toml(load_character("finger_runner"), "fr.urdf")
-    toml.write_text(text.replace("[planning]", '[planning]\nenergy = "yes"', 1))
+    assert "energy" not in character_toml(m, "fr.urdf")
+    runner = load_character("finger_runner")
+    assert "energy = false" in character_toml(runner, "fr.urdf")
+    assert load_character(write_character(runner, tmp_path / "copy", "fr2")).planning.energy is False
+    toml.write_text(text.replace("energy = false", 'energy = "yes"'))
     with pytest.raises(CharacterFileError, match="planning.energy.*not true or false"):
         load_character(toml)
 

@@ -27,7 +27,7 @@ Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
     load_share = 0.5                     # every contact carries >= 0.5 of an equal split (default 0: no rule)
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
     swing_clearance = 1.0                # feet lift off and touch down at least at this slope (default 0: no rule)
-    energy = true                        # a second stage lowers the effort at the first stage's eps (default false)
+    energy = false                       # no second stage lowering the effort at the first stage's eps (default true)
 """
 from __future__ import annotations
 

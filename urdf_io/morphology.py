@@ -80,7 +80,7 @@ class PlanningDefaults:
     the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
     sqrt(max_froude g L), L the body's length scale (0: no limit); ``swing_clearance`` the least slope at
     which a foot that travels along the ground over a step leaves or meets it (0: no rule); ``energy`` a
-    second stage that lowers the effort (sum of tau^2 h) at the first stage's eps."""
+    second stage that lowers the effort (sum of tau^2 h) at the first stage's eps (default on)."""
 
     plane: str = "sagittal"
     height_band: float | None = None   # m; None: from the body's size (planner.plan.body_band)
@@ -97,7 +97,9 @@ class PlanningDefaults:
     max_froude: float = 0.4            # a reach's mean speed^2 / (g L) at most this (0: no limit): faster plans
                                        # fell in MuJoCo (bench/NOTES.md, eleventh and twelfth sessions)
     swing_clearance: float = 0.0       # feet lift off and touch down at least at this slope (0: no rule)
-    energy: bool = False               # the energy stage (planner.plan; PlanSettings.energy_stage)
+    energy: bool = True                # the energy stage (planner.plan; PlanSettings.energy_stage): on unless the
+                                       # file says false (random creatures replay far more often with it,
+                                       # bench/NOTES.md, nineteenth session)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

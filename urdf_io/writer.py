@@ -150,8 +150,8 @@ def character_toml(m: Morphology, urdf_name: str) -> str:
             lines.append(f"{k} = {_toml_value(getattr(p, k))}")
     if p.swing_clearance:
         lines.append(f"swing_clearance = {_toml_value(p.swing_clearance)}")
-    if p.energy:
-        lines.append("energy = true")
+    if not p.energy:                        # the default is on
+        lines.append("energy = false")
     if p.terrain:
         lines.append("terrain = { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in p.terrain) + " }")
     return "\n".join(lines) + "\n"
