@@ -179,10 +179,7 @@ def _plan_items(d, path) -> tuple[tuple[str, object], ...]:
             out.append(("mode", v))
             continue
         if k == "energy":                                # a character file's name for energy_stage
-            if not isinstance(v, bool):
-                raise _err(path, field, f"{v!r} is not true or false")
-            out.append(("energy_stage", v))
-            continue
+            k = "energy_stage"
         if k not in PLAN_FIELDS:
             hint = " (the plane is plan.plane)" if k == "mode" else ""
             raise _err(path, field, f"unknown plan setting{hint}; known: plane, {', '.join(sorted(PLAN_FIELDS))}")
