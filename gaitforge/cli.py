@@ -37,8 +37,12 @@ def build_parser(mods=None) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    mods = _load_modules()
-    parser = build_parser(mods)
+    try:
+        mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too
+        parser = build_parser(mods)
+    except KeyboardInterrupt:
+        print("gaitforge: interrupted", file=sys.stderr)
+        return exitcodes.INTERRUPTED
     args = parser.parse_args(argv)
     errors: list[tuple[type[BaseException], int]] = []
     for m in mods:
@@ -48,13 +52,30 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gaitforge: interrupted", file=sys.stderr)
         return exitcodes.INTERRUPTED
+    except BrokenPipeError:             # output piped to a reader that stopped (| head): not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return exitcodes.OK
     except tuple(e for e, _ in errors) as exc:  # type: ignore[misc]
         code = next(c for e, c in errors if isinstance(exc, e))
         print(f"gaitforge {args.command}: error: {exc}", file=sys.stderr)
         return code
     except OSError as exc:  # a file that cannot be read or written: the path and the reason
-        print(f"gaitforge {args.command}: error: {exc}", file=sys.stderr)
+        print(f"gaitforge {args.command}: error: {os_error_text(exc)}", file=sys.stderr)
         return exitcodes.BAD_INPUT
+
+
+def os_error_text(exc: OSError) -> str:
+    """'PATH: reason' for a file error (no errno numbers), with what to do when a file is in a folder's way."""
+    if exc.filename is None or not exc.strerror:
+        return str(exc)
+    text = f"{exc.filename}: {exc.strerror.lower()}"
+    if isinstance(exc, (FileExistsError, NotADirectoryError)):
+        text += " (a file is where a folder is needed: choose another output path)"
+    elif isinstance(exc, PermissionError):
+        text += " (choose a folder you can write to)"
+    return text
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -156,7 +156,7 @@ def settings_from_args(m, args) -> PlanSettings:
     mode = args.plane or d.plane
     terrain = terrain_of(m, getattr(args, "terrain", None))
     hm = args.hm if args.hm is not None else d.hm if d.hm is not None else body_step(m, mode, terrain)
-    return PlanSettings(
+    s = PlanSettings(
         task="cycle" if cycle else "reach",
         heading=math.radians(heading) if heading is not None else None, goal=goal,
         turn_rate=math.radians(turn) if turn is not None else 0.0,
@@ -183,7 +183,29 @@ def settings_from_args(m, args) -> PlanSettings:
         effort_fraction=args.effort_fraction, energy_stage=args.energy if args.energy is not None else d.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
-        terrain=terrain).validate()
+        terrain=terrain)
+    try:
+        return s.validate()
+    except PlannerInputError as e:
+        raise _from_file(e, m, args) from None
+
+
+# PlanSettings fields a character file's [planning] can set, and the option that overrides each
+_FILE_KEYS = {"distance": "distance", "speed": "speed", "nodes": "nodes", "hm": "hm", "mu": "mu",
+              "friction_directions": "friction_directions", "mode": "plane", "height_band": "height_band",
+              "max_grf": "max_grf", "max_froude": "max_froude", "load_share": "load_share",
+              "swing_clearance": "swing_clearance", "max_loading_rate": "max_loading_rate"}
+
+
+def _from_file(e: PlannerInputError, m, args) -> PlannerInputError:
+    """``e`` reworded to name the character file's key when the bad value came from the file (the user
+    gave no option for it), not an option the user never typed."""
+    key = _FILE_KEYS.get(e.field or "")
+    if key is None or getattr(args, key, None) is not None or e.why is None or not str(m.source).endswith(".toml"):
+        return e
+    where = m.source
+    return PlannerInputError(f"{where}: [planning] {key}: {e.why} (or override it with --{key.replace('_', '-')})",
+                             field=e.field, why=e.why)
 
 
 def servo_or_body_grf(m, args) -> float:
@@ -341,8 +363,19 @@ def servo_torque_speed(servo_map) -> tuple[tuple[str, float], ...]:
     return tuple((s.joint, ActuatorParams.for_model(s.model).back_emf_nms) for s in servo_map.servos)
 
 
+def print_model_notes(m, limit: int = 5) -> None:
+    """The model's warnings (which character file, guessed contacts, tolerated URDF quirks), at most
+    ``limit`` of them, on stderr: a plan says what it was made from."""
+    for w in m.warnings[:limit]:
+        print(f"  {m.name}: {w}", file=sys.stderr)
+    if len(m.warnings) > limit:
+        print(f"  {m.name}: {len(m.warnings) - limit} more notes on the model: gaitforge info", file=sys.stderr)
+
+
 def run(args) -> int:
     m = load_character(args.character)
+    if not args.quiet:
+        print_model_notes(m)
     smap = None
     if args.supply is not None:
         if args.servos is None:
@@ -423,8 +456,9 @@ def run(args) -> int:
                   "its limit" + (" (its servo's, derated)" if args.servos else "") + "; see report.json held_joints",
                   file=sys.stderr)
     fb = rep.get("feedback")
-    print(f"  wrote {out / 'trajectory.npz'}, {out / 'report.json'}"
-          + (f" and the feedback law {out / 'gains.npz'}" if fb else ""))
+    where = r.out_dir or out       # an interrupted re-plan writes beside the plan it leaves in place
+    print(f"  wrote {where / 'trajectory.npz'}, {where / 'report.json'}"
+          + (f" and the feedback law {where / 'gains.npz'}" if fb else ""))
     if r.interrupted:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
               file=sys.stderr)

@@ -7,7 +7,13 @@ class PlannerError(Exception):
 
 
 class PlannerInputError(PlannerError, ValueError):
-    """Settings or a task that cannot be planned (the message says which value and why)."""
+    """Settings or a task that cannot be planned (the message says which value and why; ``field``: the
+    PlanSettings field at fault, when one is, and ``why`` the reason alone)."""
+
+    def __init__(self, message: str, field: str | None = None, why: str | None = None):
+        super().__init__(message)
+        self.field = field
+        self.why = why
 
 
 class ImpossibleTaskError(PlannerInputError):

@@ -234,18 +234,21 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
 
 
 class StopOnSignal:
-    """Context manager: SIGINT sets an event (checked at each IPOPT iteration) instead of raising."""
+    """Context manager: SIGINT (Ctrl-C) and SIGTERM (``timeout``, a batch scheduler) set an event,
+    checked at each IPOPT iteration, instead of raising: the solve stops and its iterate is saved."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
     def __init__(self):
         self.event = threading.Event()
 
     def __enter__(self):
-        self._old = None
+        self._old = {}
         if threading.current_thread() is threading.main_thread():
-            self._old = signal.signal(signal.SIGINT, lambda *_: self.event.set())
+            self._old = {sig: signal.signal(sig, lambda *_: self.event.set()) for sig in self.SIGNALS}
         return self.event
 
     def __exit__(self, *exc):
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
         return False

@@ -304,12 +304,46 @@ def reach_nodes(m: Morphology, s: PlanSettings) -> int:
     return s.nodes if T_min <= s.nodes * s.hm * s.h_max else max(s.nodes, nodes_for_duration(s, T_min))
 
 
+INTERRUPTED_DIR = "interrupted"     # where an interrupted re-plan's iterate goes, beside the plan it did not replace
+SOLVER_LOGS = "solver*.log"
+
+
 def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
          warm_start: Trajectory | None = None, quiet: bool = False, _seed_only: bool = False) -> PlanResult:
-    """Plan a gait. Writes ``trajectory.npz``, ``report.json`` and ``solver.log`` to ``out_dir``.
-    (``_seed_only``: the solve stages alone, for a seed: no physics report, law or files.)"""
+    """Plan a gait. Writes ``trajectory.npz``, ``report.json``, ``gains.npz`` and the solver logs to ``out_dir``.
+    (``_seed_only``: the solve stages alone, for a seed: no physics report, law or files.)
+
+    A folder that already holds a plan keeps it until this one ends: the run writes into a hidden
+    folder inside it, whose files then replace the old plan's (stale logs and law removed); if the run
+    is interrupted, its iterate goes to ``out_dir/interrupted/`` instead and the old plan stays whole."""
+    final = Path(out_dir) if out_dir is not None else None
+    if final is None or not (final / "trajectory.npz").is_file():
+        return _plan(m, s, final, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
+    import shutil
+    import tempfile
+
+    staging = Path(tempfile.mkdtemp(prefix=".planning-", dir=final))
+    try:
+        r = _plan(m, s, staging, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
+        if r.interrupted:
+            dest = final / INTERRUPTED_DIR
+            shutil.rmtree(dest, ignore_errors=True)
+            staging.replace(dest)
+            _log(f"  the plan already in {final} is kept; the interrupted iterate is in {dest}", quiet)
+            return replace(r, out_dir=dest)
+        for old in [*final.glob(SOLVER_LOGS), final / "gains.npz"]:
+            if old.is_file() and not (staging / old.name).exists():
+                old.unlink()           # an earlier plan's law or logs must not pass for this one's
+        for f in staging.iterdir():
+            f.replace(final / f.name)
+        return replace(r, out_dir=final)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Trajectory | None, quiet: bool,
+          _seed_only: bool) -> PlanResult:
     s = s.validate()
-    out = Path(out_dir) if out_dir is not None else None
     import tempfile
 
     t_all = time.monotonic()

@@ -114,7 +114,7 @@ class Schedule:
         data = self.as_array()
 
         def dump(fh):
-            fh.write(",".join(self.header()) + "\n")
+            csv.writer(fh, lineterminator="\n").writerow(self.header())   # quotes a joint name with a comma
             for row in data:
                 fh.write(",".join(repr(float(v)) for v in row) + "\n")
 

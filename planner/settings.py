@@ -10,6 +10,11 @@ from planner.errors import PlannerInputError
 from planner.terrain import FLAT, Terrain
 
 
+# PlanSettings fields whose ``gaitforge plan`` option has another name (errors name the option a user types)
+_FLAGS = {"goal": "to", "pitch_limit": "pitch-band", "smooth_weight": "smooth", "coarse_factor": "coarse",
+          "energy_stage": "energy", "mode": "plane"}
+
+
 @dataclass(frozen=True)
 class PlanSettings:
     """Everything a plan depends on besides the Morphology. SI units, radians.
@@ -112,14 +117,16 @@ class PlanSettings:
         return fn + friction if self.friction_needs_contact else fn
 
     def validate(self) -> "PlanSettings":
+        """The settings, checked; a bad one raises PlannerInputError naming its ``gaitforge plan`` option."""
         def bad(name, why):
             v = getattr(self, name)
             if name in ("heading", "turn_rate") and isinstance(v, (int, float)):
                 v = round(math.degrees(v), 9)      # given in degrees (per second) on the command line
             if name == "goal" and v is not None:
                 v = ",".join(f"{float(c):g}" for c in v)
-            flag = {"goal": "to"}.get(name, name).replace('_', '-')
-            raise PlannerInputError(f"--{flag} {v!r}: {why}" if name != "goal" else f"--{flag} {v}: {why}")
+            flag = _FLAGS.get(name, name).replace('_', '-')
+            raise PlannerInputError(f"--{flag} {v!r}: {why}" if name != "goal" else f"--{flag} {v}: {why}",
+                                    field=name, why=why)
 
         if self.task not in ("reach", "cycle"):
             bad("task", "must be reach or cycle")

@@ -688,7 +688,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
 class Check:
     """One pass/fail line of a verification."""
 
-    name: str          # "residuals" | "steps" | "distance" | "fall" | "local" | "wbc" | "perturb:NAME"
+    name: str          # "model" | "plan" | "residuals" | "steps" | "distance" | "fall" | "local" | "wbc" | "perturb:NAME"
     ok: bool
     detail: str
     gate: bool = True  # False: reported, but the verdict does not depend on it (a diagnostic)
@@ -801,6 +801,50 @@ def plan_settings(traj: Trajectory, report: dict | None, morph: Morphology) -> t
     return str(s.get("integrator", "backward")), float(s.get("mu", morph.planning.mu))
 
 
+def model_mismatch(traj: Trajectory, morph: Morphology) -> str:
+    """Why ``traj`` was not planned for ``morph`` ('' when its joints, contacts and total mass are the
+    character's): a plan checked against another model fails for reasons its figures do not show."""
+    if tuple(traj.tau_names) != tuple(morph.joint_names):
+        extra = sorted(set(traj.tau_names) ^ set(morph.joint_names))
+        return (f"the plan's joints are not the character's ({', '.join(extra[:4])}"
+                f"{', ...' if len(extra) > 4 else ''} in one only)" if extra else
+                "the plan's joints are the character's in another order")
+    names = tuple(c.name for c in morph.contacts)
+    if tuple(traj.contact_names) != names:
+        return (f"the plan has {len(traj.contact_names)} contacts ({', '.join(traj.contact_names)}), the character "
+                f"{len(names)} ({', '.join(names) or 'none'})")
+    return ""
+
+
+def mass_mismatch(traj: Trajectory, morph: Morphology) -> str:
+    """'' when the character's total mass is the plan's (to 1e-6), else a sentence saying it changed."""
+    if abs(morph.total_mass - traj.mass) <= 1e-6 * max(traj.mass, 1e-9):
+        return ""
+    return (f"the character's total mass is {morph.total_mass:.4g} kg, the plan's {traj.mass:.4g} kg: the model "
+            "changed since the plan (plan it again, or name its character with --character)")
+
+
+def _infer_integrator(traj: Trajectory, dyn, mu: float, length: float) -> tuple[str, object]:
+    """The transcription whose dynamics rows the arrays satisfy best, and its residuals: for a plan
+    without report.json (which names it)."""
+    from planner.residuals import compute_residuals
+    from planner.transcription import TRANSCRIPTIONS
+
+    best = None
+    for name in TRANSCRIPTIONS:
+        try:
+            r = compute_residuals(traj, dyn, integrator=name, mu=mu, length=length)
+        except ValueError:
+            continue
+        d = r.to_dict()
+        key = max(float(d.get("max_dynamics_defect", np.inf)), float(d.get("max_integration_defect", 0.0)))
+        if best is None or key < best[0]:
+            best = (key, name, r)
+    if best is None:
+        raise ValueError("no transcription fits these arrays")
+    return best[1], best[2]
+
+
 def _finer_step_hint(steps, report: dict | None) -> str:
     """'; replan with --hm H --nodes N' when the steps miss their target and the plan's step is known."""
     from planner.step_accuracy import finer_step
@@ -827,13 +871,20 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     from planner.residuals import compute_residuals
 
     integrator, mu = plan_settings(traj, report, morph)
+    wrong = model_mismatch(traj, morph)
+    if wrong:
+        raise ReplayModelError(f"character {morph.name} is not the model this plan was made for: {wrong}")
     s = settings if settings is not None else ReplaySettings(mu=mu)
     control = resolve_control(s.control, gains)
     s = replace(s, control=control)
     L = length_scale(traj, report)
     dyn = get_dynamics(morph, traj.mode)
+    known = bool(((report or {}).get("settings") or {}).get("integrator"))
     try:
-        res = compute_residuals(traj, dyn, integrator=integrator, mu=mu, length=L)
+        if known:
+            res = compute_residuals(traj, dyn, integrator=integrator, mu=mu, length=L)
+        else:
+            integrator, res = _infer_integrator(traj, dyn, mu, L)
     except ValueError as e:
         raise ReplayModelError(f"character {morph.name}: {e}") from None
     within = res.within_tolerance()
@@ -856,13 +907,16 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     from sim_playback.step_check import step_check
 
     steps = step_check(traj, morph, length=L)
-    checks = [
+    heavier = mass_mismatch(traj, morph)
+    checks = [Check("model", not heavier, heavier)] if heavier else []
+    checks += [_plan_check(report, integrator)]
+    checks += [
         Check("residuals", not bad, "all within tolerance" if not bad else
               "out of tolerance: " + ", ".join(f"{k} = {res.to_dict()[k]:.3g}" for k in bad)),
         Check("steps", steps.meets_target,
               f"each step integrated in MuJoCo's dynamics under its held torque and force: joint error "
               f"median {steps.median:.1e}, 90% {steps.p90:.1e}, worst {steps.worst:.1e} rad (needs median <= 1e-3, "
-              "90% <= 1e-2)" + _finer_step_hint(steps, report)),
+              "90% <= 1e-2)" + ("" if heavier else _finer_step_hint(steps, report))),
         Check("distance", main.reaches, f"{control} replay covered {main.distance:.3f} m of "
               f"{main.planned_distance:.3f} m ({100 * main.distance_ratio:.1f}%, needs "
               f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
@@ -881,6 +935,23 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     checks += [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
                         local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
+
+
+def _plan_check(report: dict | None, integrator: str) -> Check:
+    """The plan's own verdict from report.json: an interrupted or unconverged plan does not verify,
+    whatever its replay does. Without a report the check is information only (its settings unknown)."""
+    if not report:
+        return Check("plan", False, f"no report.json beside the plan: its solve is unknown, its residuals checked as "
+                     f"{integrator} (the transcription its arrays fit best), the drives' armature of a --servos plan "
+                     "not applied", gate=False)
+    if report.get("interrupted"):
+        return Check("plan", False, f"the plan was interrupted ({report.get('status', '?')}): its arrays are an iterate")
+    if report.get("converged") is False:
+        bad = [k for k, ok in (report.get("within_tolerance") or {}).items() if not ok]
+        return Check("plan", False, "the plan did not converge (" + (f"residuals over tolerance: {', '.join(bad)}"
+                                                                     if bad else f"solver: {report.get('status', '?')}")
+                     + ")")
+    return Check("plan", True, f"converged ({report.get('status', '?')})")
 
 
 def _local_detail(loc: LocalReport) -> str:

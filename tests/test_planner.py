@@ -192,7 +192,31 @@ def test_max_time_saves_interrupted_iterate(runner, tmp_path):
     assert Trajectory.load(tmp_path / "trajectory.npz").n_intervals == 30
 
 
-def test_ctrl_c_stops_cleanly(tmp_path):
+def test_an_interrupted_replan_leaves_the_plan_in_place(reach, tmp_path):
+    for f in reach.out_dir.iterdir():
+        if f.is_file():
+            (tmp_path / f.name).write_bytes(f.read_bytes())
+    (tmp_path / "solver_energy.log").write_text("an earlier run's stage log")
+    before = {f.name: f.read_bytes() for f in tmp_path.iterdir()}
+    rc = main(["plan", "finger_runner", "--nodes", "30", "--distance", "1", "--max-time", "0.3",
+               "--coarse", "1", "--out", str(tmp_path), "--quiet"])
+    assert rc == exitcodes.INTERRUPTED
+    assert {f.name: f.read_bytes() for f in tmp_path.iterdir() if f.is_file()} == before   # the plan, whole
+    rep = json.loads((tmp_path / "interrupted" / "report.json").read_text())
+    assert rep["interrupted"] is True
+    Trajectory.load(tmp_path / "interrupted" / "trajectory.npz")
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".planning")]
+    # a run that ends replaces the plan and the files it did not write (a law, a stage's log)
+    r = plan(load_character("finger_runner"), PlanSettings(nodes=12, distance=0.2, max_iter=3, energy_stage=False),
+             tmp_path, quiet=True)
+    assert not r.interrupted and r.out_dir == tmp_path
+    assert not (tmp_path / "solver_energy.log").exists()
+    assert (tmp_path / "gains.npz").exists() == (r.gains is not None)
+    assert Trajectory.load(tmp_path / "trajectory.npz").n_intervals == 12
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_stops_cleanly(tmp_path, sig):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "gaitforge", "plan", "canine", "--nodes", "60", "--coarse", "1",
                           "--out", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT)
@@ -201,7 +225,7 @@ def test_ctrl_c_stops_cleanly(tmp_path):
     t0 = time.monotonic()
     while time.monotonic() - t0 < 60 and not (log.exists() and log.stat().st_size > 2000):
         time.sleep(0.2)
-    p.send_signal(signal.SIGINT)
+    p.send_signal(sig)
     out, err = p.communicate(timeout=60)
     assert p.returncode == exitcodes.INTERRUPTED, err.decode()[-2000:]
     assert b"Traceback" not in err

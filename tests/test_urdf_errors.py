@@ -266,7 +266,7 @@ def test_inertia_not_positive_definite(tmp_path):
 
 def test_inertia_singular(tmp_path):
     p = write(tmp_path, robot(link("base", inertia='ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"')))
-    raises(E.InertiaError, load_urdf, p, contains=(p, "link 'base'", "positive definite"))
+    raises(E.InertiaError, load_urdf, p, contains=(p, "link 'base'", "zero inertia", "singular", "give it a rotational inertia"))
 
 
 def test_inertia_off_diagonal_makes_it_indefinite(tmp_path):

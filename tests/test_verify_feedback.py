@@ -249,7 +249,9 @@ def test_cli_verify_bad_gains_files(plan_dir, tmp_path, capsys):
     short = tmp_path / "short.npz"
     g = pd_gains(traj, 1.0, 0.1)
     Gains(g.t[:5], g.x_names, g.x_ref[:5], g.u_names, g.u_ref[:4], g.K[:4], g.u_max).save(short)
-    for path, words in ((tmp_path / "missing.npz", "no such file"), (bad, "not a readable"),
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes((plan_dir / "gains.npz").read_bytes()[:3000])
+    for path, words in ((tmp_path / "missing.npz", "no such file"), (bad, "not a readable"), (truncated, "not a readable"),
                         (other, "not a gains file"), (short, "node times")):
         assert cli.main(["verify", str(plan_dir), "--gains", str(path)]) == exitcodes.BAD_INPUT
         cap = capsys.readouterr()
@@ -296,9 +298,10 @@ def test_verify_api_checks_the_chosen_control(case, pd_law):
     v = verify(traj, morph, report, gains=gains, perturb=(Perturbation("push", push_bw=0.2),))
     assert v.control == "feedback" and list(v.replays) == ["feedback", "wbc", "pd", "open-loop"]
     assert v.replay is v.replays["feedback"] and v.local.control == "feedback"
-    assert [c.name for c in v.checks] == ["residuals", "steps", "distance", "fall", "local", "wbc", "perturb:push"]
+    assert [c.name for c in v.checks] == ["plan", "residuals", "steps", "distance", "fall", "local", "wbc",
+                                          "perturb:push"]
     assert not next(c for c in v.checks if c.name == "wbc").gate          # a diagnostic, not a gate
-    assert "feedback replay covered" in v.checks[2].detail
+    assert "feedback replay covered" in v.checks[3].detail
     assert [c.name for c in v.checks if not c.gate] == ["local", "wbc"]      # diagnostics, not part of the verdict
     from gaitforge.cmd_sim import CONTROLS
     from sim_playback import control

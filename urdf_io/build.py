@@ -239,10 +239,14 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
             effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * max(lever, 1e-3)
             if j.type == "prismatic":
                 effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * 2
-            warnings.append(f"joint '{j.name}': no effort limit given, using {effort:.3g} "
+            given = "an effort limit of 0 (read as not given, as exporters write it)" if (
+                ov.effort is not None or j.effort is not None) else "no effort limit given"
+            warnings.append(f"joint '{j.name}': {given}, using {effort:.3g} "
                             f"{'N' if j.type == 'prismatic' else 'N m'} ({ov.kind} default)")
         velocity = ov.velocity if ov.velocity is not None else j.velocity
         if velocity is None or velocity == 0:
+            if velocity == 0:
+                warnings.append(f"joint '{j.name}': a velocity limit of 0 is read as not given: no speed limit")
             velocity = math.inf
         damping = ov.damping if ov.damping is not None else j.damping
         joints.append(Joint(name=j.name, type=jtype, parent=pb, child=j.child,
@@ -296,6 +300,8 @@ def _judged(raw: RawRobot, body: str, links: list[str], inertia: np.ndarray, war
     if v.kind in ("point", "singular"):
         warnings.append(f"body '{body}' has {v.why if v.kind == 'point' else 'a singular inertia: ' + v.why}; "
                         "accepted, as the equations of motion stay regular")
+    if v.kind == "point":
+        return np.zeros((3, 3))
     return 0.5 * (inertia + inertia.T)
 
 
@@ -311,7 +317,7 @@ def _check_regular(raw: RawRobot, bodies, joints, world, body_links) -> None:
         b = by_name[name]
         if b.mass > 0 and judge(b.inertia).kind in ("point", "singular"):
             raise E.InertiaError(raw.file, _inertia_element(raw, name, body_links[name]),
-                                 "is not positive definite (principal moments " + ", ".join(f"{x:.3g}" for x in judge(b.inertia).moments) + " kg m^2): "
+                                 f"{judge(b.inertia).why}: "
                                  f"{what} would move body '{name}' with no kinetic energy, so the equations of "
                                  "motion are singular; give it a rotational inertia")
     name = moved[0] if moved else bodies[0].name

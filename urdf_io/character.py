@@ -64,6 +64,9 @@ PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": f
                   "max_loading_rate": float, "load_share": float, "max_froude": float, "swing_clearance": float,
                   "energy": bool, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
+POSITIVE_PLANNING = {"mu": "a friction coefficient", "hm": "the nominal step, s",
+                     "max_grf": "body weights per contact; leave it out for the default",
+                     "height_band": "m the base may move up or down; leave it out for the default"}
 
 
 def characters_dir() -> Path:
@@ -90,15 +93,24 @@ def bundled_characters() -> list[str]:
 
 
 def resolve(character: str | Path) -> Path:
-    """A bundled name, a .toml, a .urdf, an MJCF .xml or a folder -> the file to load."""
+    """A bundled name, a .toml, a .urdf, an MJCF .xml or a folder -> the file to load.
+
+    A folder gives its NAME.toml, else its one .toml, else its one model file; a folder holding several
+    candidates and no NAME.toml is refused with their names (which one is meant is the user's call)."""
     p = Path(character)
     if p.suffix.lower() in (".toml", *MODEL_SUFFIXES) and p.is_file():
         return p
     if p.is_dir():
-        for cand in (p / f"{p.name}.toml", *sorted(p.glob("*.toml")), *sorted(p.glob("*.urdf")),
-                     *sorted(p.glob("*.xml"))):
-            if cand.is_file():
-                return cand
+        if (p / f"{p.name}.toml").is_file():
+            return p / f"{p.name}.toml"
+        for pattern in (("*.toml",), ("*.urdf", "*.xml")):
+            found = sorted(c for pat in pattern for c in p.glob(pat) if c.is_file())
+            if len(found) == 1:
+                return found[0]
+            if found:
+                names = ", ".join(c.name for c in found[:6]) + (", ..." if len(found) > 6 else "")
+                raise E.CharacterNotFoundError(character, "character", f"the folder holds {len(found)} candidates "
+                                               f"({names}) and no {p.name}.toml: name the file")
     d = characters_dir() / str(character)
     if (d / f"{d.name}.toml").is_file():
         return d / f"{d.name}.toml"
@@ -107,15 +119,42 @@ def resolve(character: str | Path) -> Path:
                                    f"(bundled: {known})")
 
 
+def _sibling_names(sibling: Path, model: Path) -> bool | None:
+    """Whether the character file ``sibling`` names ``model`` as its URDF or MJCF (None: it cannot be read
+    here, so ``load_toml`` reports why)."""
+    try:
+        doc = tomllib.loads(sibling.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError):
+        return None
+    ref = doc.get("mjcf", doc.get("urdf"))
+    if not isinstance(ref, str):
+        return None
+    try:
+        return (sibling.parent / ref).resolve() == model.resolve()
+    except OSError:
+        return None
+
+
 def load_character(character: str | Path) -> Morphology:
     """Load a character by bundled name or path (.toml, or a .urdf or MJCF .xml with or without a
-    sibling .toml)."""
+    sibling .toml). A sibling NAME.toml is used only when it names this model file (and the model
+    says so in its warnings); one that names another model is ignored, with a warning."""
+    from dataclasses import replace
+
     path = resolve(character)
     if path.suffix.lower() in MODEL_SUFFIXES:
         sibling = path.with_suffix(".toml")
+        note = None
         if sibling.is_file():
-            return load_toml(sibling)
-        return load_mjcf(path) if path.suffix.lower() == ".xml" else load_urdf(path)
+            names = _sibling_names(sibling, path)
+            if names is None or names:
+                m = load_toml(sibling)
+                return replace(m, warnings=m.warnings + (f"using the character file {sibling.name} beside "
+                                                         f"{path.name}",))
+            note = (f"{sibling.name} beside {path.name} describes another model file, so it is not used "
+                    f"(name it to load it)")
+        m = load_mjcf(path) if path.suffix.lower() == ".xml" else load_urdf(path)
+        return replace(m, warnings=m.warnings + (note,)) if note else m
     return load_toml(path)
 
 
@@ -316,6 +355,9 @@ def load_toml(path: str | Path) -> Morphology:
         raise E.CharacterFileError(file, "initial.joints", f"must be a table of joint = angle, not {init_joints!r}")
     init_joints = {k: _num(v, file, f"initial.joints.{k}") for k, v in init_joints.items()}
     base_h = _num(initial["base_height"], file, "initial.base_height") if "base_height" in initial else None
+    if base_h is not None and base_h <= 0:
+        raise E.CharacterFileError(file, "initial.base_height", f"{initial['base_height']!r}: the base's height above "
+                                   "the ground must be positive (m); leave it out to lower the base onto its feet")
     base_p = _num(initial.get("base_pitch", 0.0), file, "initial.base_pitch")
     planning = doc.get("planning", {})
     if not isinstance(planning, dict):
@@ -344,6 +386,8 @@ def load_toml(path: str | Path) -> Morphology:
             pk[k] = _num(v, file, f"planning.{k}")
             if pk[k] < 0:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is negative")
+            if k in POSITIVE_PLANNING and pk[k] == 0:
+                raise E.CharacterFileError(file, f"planning.{k}", f"{v!r}: must be positive ({POSITIVE_PLANNING[k]})")
             if k == "swing_clearance" and pk[k] > 10:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 10 (a lift-off slope: rise per "
                                            "metre a foot travels along the ground over a step)")

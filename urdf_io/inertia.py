@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 TOL = 1e-6  # relative to the largest principal moment: the rounding of 6-7 significant digits
+ZERO = 1e-15  # kg m^2: moments all this small are a point mass written with round-off (iCub's -5.4e-20)
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ def judge(inertia) -> Verdict:
     scale = float(np.max(np.abs(ev)))
     if scale == 0.0:
         return Verdict("point", mom, "zero inertia (a point mass)")
+    if scale <= ZERO:
+        return Verdict("point", mom, f"zero inertia up to round-off (principal moments {shown}; a point mass)")
     a, b, c = ev
     if a < -TOL * scale:
         return Verdict("unphysical", mom, f"is not positive definite (principal moments {shown})")

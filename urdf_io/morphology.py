@@ -266,7 +266,7 @@ class Morphology:
         """A few lines for people: links, joints, masses, contacts, DOF."""
         nj, ns = self.n_joints, len(self.sagittal_joint_names())
         n_links = sum(len(b.links) for b in self.bodies)
-        lines = [f"{self.name}: {len(self.bodies)} bodies ({n_links} URDF links), {nj} moving joints, "
+        lines = [f"{self.name}: {len(self.bodies)} bodies ({n_links} links before fixed joints merge), {nj} moving joints, "
                  f"{len(self.contacts)} contacts, total mass {self.total_mass:.3f} kg",
                  f"  DOF: 6 + {nj} = {6 + nj} (3d); sagittal: 3 + {ns} = {3 + ns} "
                  "(pitch joints and sliders in the x-z plane at the initial pose)"]

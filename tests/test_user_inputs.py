@@ -1,0 +1,129 @@
+"""What a new user meets first, found in a trial on files the authors did not write: which character
+file a model path loads, values a character file cannot hold, options named as the user types them,
+file errors without errno numbers, point masses written with round-off, schedule names with commas."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gaitforge import exitcodes
+from gaitforge.cli import main, os_error_text
+from planner.errors import PlannerInputError
+from planner.schedule import Schedule
+from planner.settings import PlanSettings
+from urdf_io import errors as E
+from urdf_io import load_character
+from urdf_io.inertia import judge
+
+from test_urdf_errors import joint, link, robot, write
+
+LEGS = (link("base"), link("leg", mass="0.5"), joint("hip", "base", "leg", xyz="0 0 -0.1"))
+QUAD_LINKS = (link("base"), *(link(f"leg{i}", mass="0.3") for i in range(4)),
+              *(joint(f"hip{i}", "base", f"leg{i}", xyz=f"{0.1 * (i % 2)} {0.1 * (i // 2)} -0.1") for i in range(4)))
+
+
+def character(tmp_path, name, model, extra=""):
+    p = tmp_path / name
+    p.write_text(f'urdf = "{model}"\n[[contacts]]\nlink = "leg"\npoint = [0, 0, -0.1]\n{extra}', encoding="utf-8")
+    return p
+
+
+def test_a_sibling_character_file_is_used_only_when_it_names_this_model(tmp_path):
+    write(tmp_path, robot(*LEGS, name="bot"), "bot.urdf")
+    write(tmp_path, robot(*QUAD_LINKS, name="other"), "other.urdf")
+    character(tmp_path, "bot.toml", "other.urdf").write_text(
+        'urdf = "other.urdf"\n[[contacts]]\nlink = "leg0"\n', encoding="utf-8")
+    m = load_character(tmp_path / "bot.urdf")          # bot.toml describes other.urdf: not this model's
+    assert m.joint_names == ("hip",) and abs(m.total_mass - 1.5) < 1e-9
+    assert any("bot.toml" in w and "another model" in w for w in m.warnings)
+    character(tmp_path, "bot.toml", "bot.urdf")         # now it names bot.urdf: used, and said so
+    m = load_character(tmp_path / "bot.urdf")
+    assert [c.name for c in m.contacts] == ["leg"]
+    assert any("using the character file bot.toml" in w for w in m.warnings)
+
+
+def test_a_folder_of_several_characters_is_refused_with_their_names(tmp_path, capsys):
+    write(tmp_path, robot(*LEGS), "r.urdf")
+    character(tmp_path, "a.toml", "r.urdf")
+    assert load_character(tmp_path).source.endswith("a.toml")       # the only one: taken
+    character(tmp_path, "b.toml", "r.urdf")
+    with pytest.raises(E.CharacterNotFoundError, match=r"2 candidates \(a.toml, b.toml\)"):
+        load_character(tmp_path)
+    assert main(["info", str(tmp_path)]) == exitcodes.BAD_INPUT
+    assert "a.toml, b.toml" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key", ["mu", "hm", "max_grf", "height_band"])
+def test_a_zero_the_planner_cannot_take_is_refused_in_the_file(tmp_path, key, capsys):
+    write(tmp_path, robot(*LEGS), "r.urdf")
+    p = character(tmp_path, "c.toml", "r.urdf", f"[planning]\n{key} = 0\n")
+    with pytest.raises(E.CharacterFileError, match=f"planning.{key}.*must be positive"):
+        load_character(p)
+    assert main(["plan", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == exitcodes.BAD_INPUT
+    err = capsys.readouterr().err
+    assert f"planning.{key}" in err and f"--{key.replace('_', '-')}" not in err.split("planning")[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_base_below_the_ground_is_named_in_the_file(tmp_path):
+    write(tmp_path, robot(*LEGS), "r.urdf")
+    p = character(tmp_path, "c.toml", "r.urdf", "[initial]\nbase_height = -1\n")
+    with pytest.raises(E.CharacterFileError, match="initial.base_height.*must be positive"):
+        load_character(p)
+
+
+def test_a_value_from_the_file_that_fails_a_plan_check_names_the_file_key(tmp_path, capsys):
+    write(tmp_path, robot(*LEGS), "r.urdf")
+    p = character(tmp_path, "c.toml", "r.urdf", "[planning]\nnodes = 2\n")
+    assert main(["plan", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == exitcodes.BAD_INPUT
+    err = capsys.readouterr().err
+    assert "[planning] nodes" in err and "c.toml" in err and "or override it with --nodes" in err
+
+
+@pytest.mark.parametrize("field, value, flag", [("pitch_limit", -1.0, "--pitch-band"), ("smooth_weight", -1.0, "--smooth"),
+                                                ("coarse_factor", 0, "--coarse")])
+def test_settings_errors_name_the_option_a_user_types(field, value, flag):
+    with pytest.raises(PlannerInputError) as e:
+        PlanSettings(**{field: value}).validate()
+    assert str(e.value).startswith(f"{flag} ") and e.value.field == field and e.value.why
+
+
+def test_file_errors_read_as_path_and_reason(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    assert main(["plan", "finger_runner", "--nodes", "12", "--distance", "0.2", "--out", str(blocker / "x"),
+                 "--quiet"]) == exitcodes.BAD_INPUT
+    err = capsys.readouterr().err
+    assert "Errno" not in err and str(blocker / "x") in err and "choose another output path" in err
+    assert blocker.read_text() == "x"
+    assert os_error_text(FileNotFoundError(2, "No such file or directory", "p")) == "p: no such file or directory"
+
+
+def test_a_point_mass_written_with_round_off_is_a_point_mass(tmp_path):
+    tiny = 'ixx="-5.42101e-20" ixy="0" ixz="0" iyy="-5.42101e-20" iyz="0" izz="0"'
+    assert judge(np.diag([-5.42101e-20, -5.42101e-20, 0.0])).kind == "point"
+    assert judge(np.diag([-1e-8, 1e-3, 1e-3])).kind == "unphysical"        # not round-off: refused still
+    p = write(tmp_path, robot(link("base"), link("leg", mass="0.5"), link("tip", mass="0.2", inertia=tiny),
+                              joint("hip", "base", "leg"), joint("tip_joint", "leg", "tip", type="fixed", limit=None)))
+    m = load_character(p)
+    leg = next(b for b in m.bodies if b.name == "leg")
+    assert np.all(np.linalg.eigvalsh(np.asarray(leg.inertia)) >= 0)
+
+
+def test_zero_limits_are_read_as_not_given_and_say_so(tmp_path):
+    p = write(tmp_path, robot(link("base"), link("leg", mass="0.5"),
+                              joint("hip", "base", "leg", limit='<limit lower="-1" upper="1" effort="0" velocity="0"/>')))
+    m = load_character(p)
+    text = " ".join(m.warnings)
+    assert "effort limit of 0 (read as not given" in text and "velocity limit of 0 is read as not given" in text
+    assert math.isinf(m.joints[0].velocity) and m.joints[0].effort > 0
+
+
+def test_schedule_names_with_commas_round_trip(tmp_path):
+    names = ("hip L", "knee,R", 'toe"x')
+    t = np.linspace(0, 0.1, 11)
+    s = Schedule.from_array(np.column_stack([t] + [np.sin(t + i) for i in range(9)]), names)
+    back = Schedule.read_csv(s.write_csv(tmp_path / "s.csv"))
+    assert back.joint_names == names and np.array_equal(back.pos, s.pos)
