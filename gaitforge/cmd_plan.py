@@ -383,7 +383,7 @@ def run(args) -> int:
         if not (math.isfinite(args.supply) and 0 < args.supply <= 30):
             raise PlannerInputError(f"--supply {args.supply!r}: must be a voltage in (0, 30] V")
     if args.servos is not None:
-        from hw_export.servomap import load_servo_map
+        from gaitforge.servo_maps import load_servo_map
 
         smap = load_servo_map(args.servos)
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)

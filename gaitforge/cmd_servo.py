@@ -26,7 +26,7 @@ ERRORS = [
 
 def register(sub) -> None:
     p = sub.add_parser("schedule", help="resample a trajectory to a uniform-rate schedule CSV")
-    p.add_argument("trajectory", help="DIR/trajectory.npz")
+    p.add_argument("trajectory", help="DIR/trajectory.npz, or the plan's folder DIR")
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ",
                    help=f"frame rate (default {DEFAULT_RATE_HZ:g})")
     p.add_argument("--loops", type=int, default=1, metavar="N", help="repeat a cycle plan N times")
@@ -35,7 +35,7 @@ def register(sub) -> None:
 
     p = sub.add_parser("play", help="stream a schedule to Dynamixel servos")
     p.add_argument("schedule", help="schedule.csv")
-    p.add_argument("--servos", required=True, help="servos.toml")
+    p.add_argument("--servos", required=True, help="servos.toml, or a character (folder or bundled name) that has one")
     p.add_argument("--port", default=None, help="serial port (overrides servos.toml)")
     p.add_argument("--dry-run", action="store_true", help="pre-flight and timing only; no port opened")
     p.add_argument("--log", default=None, help="log CSV (default runs/play-<UTC time>.csv)")
@@ -63,7 +63,7 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_play)
 
     p = sub.add_parser("mockbus", help="emulate the servos of servos.toml on a pseudo-terminal")
-    p.add_argument("--servos", required=True, help="servos.toml")
+    p.add_argument("--servos", required=True, help="servos.toml, or a character (folder or bundled name) that has one")
     p.add_argument("--no-pace", action="store_true", help="do not pace bytes at the baud rate")
     p.add_argument("--tau", type=float, default=0.02, metavar="S", help="position response time constant")
     p.add_argument("--realtime", action="store_true",
@@ -81,12 +81,16 @@ def cmd_schedule(args) -> int:
 
     from planner.trajectory import load_report
 
+    if Path(args.trajectory).is_dir():        # a plan's folder, as verify, animate, plot and export take
+        args.trajectory = str(Path(args.trajectory) / "trajectory.npz")
     traj = Trajectory.load(args.trajectory)
     report = load_report(args.trajectory)
     if report and not report.get("converged", False):
-        print(f"gaitforge schedule: warning: {args.trajectory} is a plan that did not converge "
-              f"({report.get('status', 'unknown status')}); its motion may not be physically possible",
-              file=sys.stderr)
+        bad = [k for k, ok in (report.get("within_tolerance") or {}).items() if not ok]
+        why = ("interrupted" if report.get("interrupted") else
+               f"residuals over tolerance: {', '.join(bad)}" if bad else f"solver: {report.get('status', 'unknown')}")
+        print(f"gaitforge schedule: warning: {args.trajectory} is a plan that did not converge ({why}); its motion "
+              "may not be physically possible", file=sys.stderr)
     sched = from_trajectory(traj, rate_hz=args.rate, loops=args.loops)
     out = Path(args.out) if args.out else Path(args.trajectory).with_name("schedule.csv")
     sched.write_csv(out)
@@ -98,7 +102,7 @@ def cmd_schedule(args) -> int:
 
 
 def cmd_play(args) -> int:
-    from hw_export.servomap import load_servo_map
+    from gaitforge.servo_maps import load_servo_map
     from hw_export.stream import dry_run
     from planner.schedule import Schedule
 
@@ -142,6 +146,8 @@ def _check_sim_args(args) -> str | None:
     if not args.sim:
         if sim_only:
             return f"--{sim_only[0].replace('_', '-')} needs --sim"
+        if args.mock and args.port:
+            return "--mock plays on its own emulated bus: drop --port"
         return None
     if args.mock:
         return "--sim and --mock: choose one (--sim is the mock bus with a simulated robot behind it)"
@@ -249,7 +255,7 @@ def _play_sim(args, smap, sched, stop=None) -> int:
 
 def cmd_mockbus(args) -> int:
     from hw_export.mockbus import MockBus
-    from hw_export.servomap import load_servo_map
+    from gaitforge.servo_maps import load_servo_map
 
     smap = load_servo_map(args.servos)
     if not (math.isfinite(args.tau) and args.tau > 0):

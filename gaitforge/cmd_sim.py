@@ -226,6 +226,10 @@ def run_verify(args) -> int:
                       file=sys.stderr)
                 return exitcodes.BAD_INPUT
             s = replace(s, **{name: v})
+    if args.json and args.json.is_dir():
+        print(f"gaitforge verify: error: --json {args.json}: is a folder; name a file (e.g. {args.json / 'verify.json'})",
+              file=sys.stderr)
+        return exitcodes.BAD_INPUT
     if args.json and not args.json.parent.is_dir():
         print(f"gaitforge verify: error: --json {args.json}: folder {args.json.parent} does not exist",
               file=sys.stderr)

@@ -318,7 +318,16 @@ def read_height_grid(path: Path) -> np.ndarray:
     suf = path.suffix.lower()
     if suf == ".csv":
         try:
-            H = np.loadtxt(path, delimiter=",", ndmin=2)
+            rows = [line.split(",") for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+        except (OSError, UnicodeDecodeError) as e:
+            raise TerrainError(f"terrain heightmap: {path}: unreadable ({e})") from None
+        widths = sorted({len(r) for r in rows})
+        if len(widths) > 1:
+            i = next(i for i, r in enumerate(rows) if len(r) != len(rows[0]))
+            raise TerrainError(f"terrain heightmap: {path}: row {i + 1} has {len(rows[i])} values, row 1 has "
+                               f"{len(rows[0])}: every row of the grid needs the same number")
+        try:
+            H = np.array([[float(v) for v in r] for r in rows], dtype=float).reshape(len(rows), widths[0] if widths else 0)
         except ValueError as e:
             raise TerrainError(f"terrain heightmap: {path}: not a CSV grid of numbers ({e})") from None
     elif suf == ".png":

@@ -126,7 +126,11 @@ class FeedbackLaw(_Law):
         super().__init__(traj, qpos_idx, dof_idx)
         T = float(traj.t[-1])
         if len(gains.t) != len(traj.t) or not np.allclose(gains.t, traj.t, rtol=0, atol=1e-9 * max(1.0, T)):
-            raise GainsMismatchError(f"gains: its {len(gains.t)} node times are not the plan's {len(traj.t)}")
+            if len(gains.t) != len(traj.t):
+                raise GainsMismatchError(f"gains: its {len(gains.t)} node times are not the plan's {len(traj.t)}")
+            off = float(np.max(np.abs(gains.t - traj.t)))
+            raise GainsMismatchError(f"gains: its node times differ from the plan's by up to {off:.3g} s (a law "
+                                     "of another plan)")
         active = [traj.q_names[c] for c in self.jcols]
         if sorted(gains.u_names) != sorted(active) or len(set(gains.u_names)) != len(gains.u_names):
             raise GainsMismatchError(f"gains: actuate {', '.join(gains.u_names) or 'nothing'}, the plan's active "

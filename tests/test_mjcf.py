@@ -318,3 +318,18 @@ def test_planar_root_models_plan_one_metre(tmp_path, text):
     r = plan(m, PlanSettings(nodes=40, distance=1.0), tmp_path / "out", quiet=True)
     assert r.converged, r.report["status"]
     assert r.trajectory.base_pos[-1, 0] >= 1.0 - 1e-6
+
+
+def test_ranges_that_look_like_radians_under_the_degree_default_are_flagged(tmp_path):
+    body = """
+  <worldbody>
+    <body name="torso" pos="0 0 0.5"><freejoint/><geom type="box" size="0.05 0.08 0.05" mass="2"/>
+      <body name="thigh" pos="0 0 -0.05"><joint name="hip" type="hinge" axis="0 1 0" range="-1.2 1.2"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.2" size="0.02" mass="0.3"/></body></body>
+  </worldbody>
+</mujoco>"""
+    default = load_character(write(tmp_path, "<mujoco model='d'>" + body, "d.xml"))
+    assert any("<compiler angle" in w for w in default.warnings)
+    radians = load_character(write(tmp_path, "<mujoco model='r'><compiler angle='radian'/>" + body, "r.xml"))
+    assert not any("<compiler angle" in w for w in radians.warnings)
+    assert abs(radians.joints[0].upper - 1.2) < 1e-9

@@ -127,3 +127,31 @@ def test_schedule_names_with_commas_round_trip(tmp_path):
     s = Schedule.from_array(np.column_stack([t] + [np.sin(t + i) for i in range(9)]), names)
     back = Schedule.read_csv(s.write_csv(tmp_path / "s.csv"))
     assert back.joint_names == names and np.array_equal(back.pos, s.pos)
+
+
+def test_a_servo_map_by_character_name_or_folder(tmp_path):
+    from gaitforge.servo_maps import servo_map_path
+    from urdf_io.character import characters_dir
+
+    assert servo_map_path("servo_quad") == characters_dir() / "servo_quad" / "servos.toml"
+    (tmp_path / "servos.toml").write_text("")
+    assert servo_map_path(tmp_path) == tmp_path / "servos.toml"
+    assert servo_map_path("no_such_map.toml") == __import__("pathlib").Path("no_such_map.toml")
+
+
+def test_a_ragged_height_map_names_its_row(tmp_path):
+    from planner.errors import TerrainError
+    from planner.terrain import read_height_grid
+
+    p = tmp_path / "h.csv"
+    p.write_text("0,0,0,0\n0,0,0\n0,0,0,0\n")
+    with pytest.raises(TerrainError, match="row 2 has 3 values, row 1 has 4"):
+        read_height_grid(p)
+    p.write_text("0,0.01\n0.02,0.03\n")
+    assert read_height_grid(p).shape == (2, 2)
+
+
+def test_play_mock_with_a_port_is_refused(tmp_path, capsys):
+    assert main(["play", str(tmp_path / "s.csv"), "--servos", "servo_quad", "--mock", "--port", "/dev/null"]) \
+        == exitcodes.BAD_INPUT
+    assert "--mock plays on its own emulated bus" in capsys.readouterr().err

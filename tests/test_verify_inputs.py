@@ -96,3 +96,10 @@ def test_an_unfinished_plan_does_not_verify(plan_dir, tmp_path, capsys, edit, wo
     v = json.loads(out.read_text())
     assert v["failed"] == ["plan"] and words in {c["name"]: c for c in v["checks"]}["plan"]["detail"]
     capsys.readouterr()
+
+
+def test_schedule_takes_the_plan_folder_and_verify_json_a_file(plan_dir, tmp_path, capsys):
+    assert cli.main(["schedule", str(plan_dir), "--out", str(tmp_path / "s.csv")]) == exitcodes.OK
+    assert (tmp_path / "s.csv").read_text().startswith("t,")
+    assert cli.main(["verify", str(plan_dir), "--json", str(tmp_path)]) == exitcodes.BAD_INPUT
+    assert "is a folder" in capsys.readouterr().err

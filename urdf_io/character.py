@@ -115,8 +115,11 @@ def resolve(character: str | Path) -> Path:
     if (d / f"{d.name}.toml").is_file():
         return d / f"{d.name}.toml"
     known = ", ".join(bundled_characters()) or "none"
+    env = os.environ.get("GAITFORGE_CHARACTERS")
+    where = "" if not env else (f"; GAITFORGE_CHARACTERS={env} names the bundled set" + ("" if Path(env).is_dir()
+                                                                                          else ", and is no folder"))
     raise E.CharacterNotFoundError(character, "character", f"no such file, folder or bundled character "
-                                   f"(bundled: {known})")
+                                   f"(bundled: {known}{where})")
 
 
 def _sibling_names(sibling: Path, model: Path) -> bool | None:

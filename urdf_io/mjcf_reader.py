@@ -83,7 +83,26 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
     except Exception as e:  # MuJoCo's compiler: ValueError with its own message
         msg = " ".join(str(e).split()) or type(e).__name__
         raise E.MJCFCompileError(file, "mujoco", f"MuJoCo could not compile it: {msg}") from None
-    return _convert(model, mujoco, file, root.get("model") or p.stem)
+    mj = _convert(model, mujoco, file, root.get("model") or p.stem)
+    trap = _degree_trap(root, model, mujoco)
+    if trap:
+        from dataclasses import replace
+
+        mj = replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + (trap,)))
+    return mj
+
+
+def _degree_trap(root, model, mujoco) -> str:
+    """A note when the file leaves MJCF's angle unit at its default (degrees) and every limited hinge's
+    range is within +-3.2 of those degrees: ranges most likely written in radians."""
+    if any(c.get("angle") for c in root.iter("compiler")):
+        return ""
+    hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+    lim = [i for i in range(model.njnt) if int(model.jnt_type[i]) == hinge and model.jnt_limited[i]]
+    if not lim or np.max(np.abs(model.jnt_range[lim])) > math.radians(3.2):
+        return ""
+    return ("every hinge range is within +-3.2 degrees: MJCF reads angles in degrees unless <compiler "
+            "angle=\"radian\"/> says otherwise; if the ranges are radians, add that line")
 
 
 def _names(model, kind: str, n: int) -> list[str]:
