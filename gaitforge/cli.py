@@ -36,7 +36,26 @@ def build_parser(mods=None) -> argparse.ArgumentParser:
     return p
 
 
+def _terminate(signum, frame):
+    """SIGTERM (``timeout``, a batch scheduler) is Ctrl-C: the command stops through its own clean path
+    (a solve saves its iterate, playback takes its safe stop; they install their own handlers)."""
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return _main(argv)
+    old = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _main(argv: list[str] | None) -> int:
     try:
         mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too
         parser = build_parser(mods)
@@ -52,11 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("gaitforge: interrupted", file=sys.stderr)
         return exitcodes.INTERRUPTED
-    except BrokenPipeError:             # output piped to a reader that stopped (| head): not an error of ours
-        import os
+    except BrokenPipeError:             # output piped to a reader that stopped (| head): no message, and the
+        import os                       # shell's code for a pipe closed under a writer (128 + SIGPIPE)
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return exitcodes.OK
+        return 141
     except tuple(e for e, _ in errors) as exc:  # type: ignore[misc]
         code = next(c for e, c in errors if isinstance(exc, e))
         print(f"gaitforge {args.command}: error: {exc}", file=sys.stderr)

@@ -463,6 +463,10 @@ def run(args) -> int:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
               file=sys.stderr)
         return exitcodes.INTERRUPTED
+    if rep.get("step_refinement_interrupted"):
+        print(f"{m.name}: interrupted while planning again at a finer step; the first plan (converged, its steps "
+              "over the accuracy target) is kept", file=sys.stderr)
+        return exitcodes.INTERRUPTED
     if not r.converged:
         bad = [k for k, ok in rep["within_tolerance"].items() if not ok]
         why = f"residuals over tolerance: {', '.join(bad)}" if bad else f"IPOPT: {r.status}"

@@ -249,10 +249,10 @@ def run_verify(args) -> int:
         v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb)
     except GainsMismatchError as e:
         raise GainsMismatchError(f"{gains_path}: {e}") from None
-    print(format_verify(v, note))
-    if args.json:
+    if args.json:                       # first: the record survives a reader that closes the pipe early
         d = v.to_dict() | {"gains_file": str(gains_path) if gains_path else None, "control_note": note}
         tmp = args.json.with_name(args.json.name + ".part")
         tmp.write_text(json.dumps(d, indent=2, allow_nan=False) + "\n")
         tmp.replace(args.json)
+    print(format_verify(v, note))
     return exitcodes.OK if v.verifies else exitcodes.VERIFY_FAILED

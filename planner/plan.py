@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -317,28 +318,70 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     folder inside it, whose files then replace the old plan's (stale logs and law removed); if the run
     is interrupted, its iterate goes to ``out_dir/interrupted/`` instead and the old plan stays whole."""
     final = Path(out_dir) if out_dir is not None else None
-    if final is None or not (final / "trajectory.npz").is_file():
+    if final is None or _seed_only or not (final / "trajectory.npz").is_file():
         return _plan(m, s, final, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
     import shutil
     import tempfile
 
-    staging = Path(tempfile.mkdtemp(prefix=".planning-", dir=final))
+    for stale in final.glob(STAGING + "*"):      # a run killed outright (SIGKILL) left its staging behind
+        shutil.rmtree(stale, ignore_errors=True)
+    staging = Path(tempfile.mkdtemp(prefix=STAGING, dir=final))
     try:
         r = _plan(m, s, staging, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
         if r.interrupted:
-            dest = final / INTERRUPTED_DIR
-            shutil.rmtree(dest, ignore_errors=True)
+            dest = _interrupted_dir(final)
             staging.replace(dest)
+            mask = os.umask(0)
+            os.umask(mask)
+            dest.chmod(0o777 & ~mask)        # mkdtemp's folder is private (0700); the iterate is the user's
             _log(f"  the plan already in {final} is kept; the interrupted iterate is in {dest}", quiet)
             return replace(r, out_dir=dest)
-        for old in [*final.glob(SOLVER_LOGS), final / "gains.npz"]:
-            if old.is_file() and not (staging / old.name).exists():
-                old.unlink()           # an earlier plan's law or logs must not pass for this one's
-        for f in staging.iterdir():
-            f.replace(final / f.name)
+        replace_plan_files(staging, final)
         return replace(r, out_dir=final)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+STAGING = ".planning-"
+
+
+def _interrupted_dir(final: Path) -> Path:
+    """``final/interrupted`` (an earlier interrupted iterate there is replaced), or a dated name beside it
+    when that path holds anything else."""
+    import shutil
+
+    dest = final / INTERRUPTED_DIR
+    ours = dest.is_dir() and all(f.is_file() and (f.name in PLAN_FILES or f.match(SOLVER_LOGS)) for f in dest.iterdir())
+    if ours:
+        shutil.rmtree(dest, ignore_errors=True)
+    if dest.exists():
+        dest = final / f"{INTERRUPTED_DIR}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}"
+    return dest
+
+
+def replace_plan_files(src: Path, final: Path) -> None:
+    """Move a finished plan's files from ``src`` into ``final``, removing the law and solver logs of an
+    earlier plan there that this one did not write (they must not pass for this plan's)."""
+    for old in [*final.glob(SOLVER_LOGS), final / "gains.npz"]:
+        if old.is_file() and not (src / old.name).exists():
+            old.unlink()
+    import shutil
+
+    for f in src.iterdir():
+        if not f.is_file():
+            continue
+        try:
+            f.replace(final / f.name)
+        except OSError:                 # another file system: a copy beside the target, then a rename
+            shutil.copyfile(f, final / (f.name + ".part"))
+            (final / (f.name + ".part")).replace(final / f.name)
+
+
+def _write_report(out: Path, report: dict) -> None:
+    """``out/report.json``, atomically (strict JSON: non-finite floats as strings)."""
+    tmp = out / "report.json.part"
+    tmp.write_text(json.dumps(_strict_json(report), indent=2, default=_json_default, allow_nan=False))
+    tmp.replace(out / "report.json")
 
 
 def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Trajectory | None, quiet: bool,
@@ -628,22 +671,21 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
         r2 = plan(m, s.with_(hm=hm, nodes=nodes, max_time=left).validate(), Path(tmp) if out_dir is not None else None,
                   warm_start=r.trajectory, quiet=quiet)
         if not r2.converged:
-            _log(f"  the finer plan did not converge ({r2.status}): the first plan is kept", quiet)
+            _log(f"  the finer plan {'was interrupted' if r2.interrupted else 'did not converge'} ({r2.status}): "
+                 "the first plan is kept", quiet and not r2.interrupted)
+            if r2.interrupted:          # the user stopped it: the kept plan says so, and the command exits 4
+                r.report["step_refinement_interrupted"] = True
+                if out_dir is not None:
+                    _write_report(Path(out_dir), r.report)
             return r
         r2.report["step_refined_from"] = {"hm": s.hm, "nodes": s.nodes, "joint_error_rad": err,
                                           "iterations": r.report["iterations"], "wall_s": r.report["wall_s"]["total"]}
         if out_dir is None:
             return r2
         out = Path(out_dir)
-        (Path(tmp) / "report.json").write_text(json.dumps(_strict_json(r2.report), indent=2, default=_json_default,
-                                                          allow_nan=False))
-        for name in PLAN_FILES:
-            if (Path(tmp) / name).exists():
-                shutil.copyfile(Path(tmp) / name, out / (name + ".part"))
-        for name in PLAN_FILES:
-            if (out / (name + ".part")).exists():
-                (out / (name + ".part")).replace(out / name)
-        return replace(r2, out_dir=out)
+        _write_report(Path(tmp), r2.report)
+        replace_plan_files(Path(tmp), out)      # same file system or not: each file lands whole (os.replace
+        return replace(r2, out_dir=out)         # within the temporary folder's, else a copy then rename)
 
 
 def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
@@ -710,9 +752,7 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
             gains.save(out / "gains.npz")
         elif (out / "gains.npz").exists():
             (out / "gains.npz").unlink()      # a stale law of an earlier plan must not pass for this one's
-        tmp = out / "report.json.part"
-        tmp.write_text(json.dumps(_strict_json(report), indent=2, default=_json_default, allow_nan=False))
-        tmp.replace(out / "report.json")
+        _write_report(out, report)
     return PlanResult(trajectory=traj, report=report, converged=converged, interrupted=bool(interrupted),
                       status=status, out_dir=out, gains=gains)
 

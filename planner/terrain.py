@@ -318,7 +318,8 @@ def read_height_grid(path: Path) -> np.ndarray:
     suf = path.suffix.lower()
     if suf == ".csv":
         try:
-            rows = [line.split(",") for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+            lines = (line.partition("#")[0] for line in path.read_text(encoding="utf-8-sig").splitlines())
+            rows = [line.split(",") for line in lines if line.strip()]         # '#' comments, as np.loadtxt
         except (OSError, UnicodeDecodeError) as e:
             raise TerrainError(f"terrain heightmap: {path}: unreadable ({e})") from None
         widths = sorted({len(r) for r in rows})

@@ -206,6 +206,7 @@ def test_an_interrupted_replan_leaves_the_plan_in_place(reach, tmp_path):
     assert rep["interrupted"] is True
     Trajectory.load(tmp_path / "interrupted" / "trajectory.npz")
     assert not [f for f in tmp_path.iterdir() if f.name.startswith(".planning")]
+    assert (tmp_path / "interrupted").stat().st_mode & 0o044        # readable by others, as the user's files
     # a run that ends replaces the plan and the files it did not write (a law, a stage's log)
     r = plan(load_character("finger_runner"), PlanSettings(nodes=12, distance=0.2, max_iter=3, energy_stage=False),
              tmp_path, quiet=True)
@@ -213,6 +214,19 @@ def test_an_interrupted_replan_leaves_the_plan_in_place(reach, tmp_path):
     assert not (tmp_path / "solver_energy.log").exists()
     assert (tmp_path / "gains.npz").exists() == (r.gains is not None)
     assert Trajectory.load(tmp_path / "trajectory.npz").n_intervals == 12
+
+
+@pytest.mark.parametrize("delay", [0.6, 1.5])
+def test_sigterm_before_the_solve_is_an_interrupt(tmp_path, delay):
+    """SIGTERM while the command imports or builds (before IPOPT's own handler): exit 4, no traceback."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-m", "gaitforge", "plan", "canine", "--out", str(tmp_path / "o")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT)
+    time.sleep(delay)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == exitcodes.INTERRUPTED, err.decode()[-2000:]
+    assert b"Traceback" not in err
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -55,6 +55,17 @@ def test_a_folder_of_several_characters_is_refused_with_their_names(tmp_path, ca
     assert "a.toml, b.toml" in capsys.readouterr().err
 
 
+def test_a_folder_laid_out_like_a_bundled_character_loads(tmp_path):
+    """A servo map and a ROS package.xml beside the character are not candidates."""
+    write(tmp_path, robot(*LEGS), "r.urdf")
+    character(tmp_path, "c.toml", "r.urdf")
+    (tmp_path / "servos.toml").write_text("")
+    (tmp_path / "package.xml").write_text("<package><name>r</name></package>")
+    assert load_character(tmp_path).source.endswith("c.toml")
+    (tmp_path / "c.toml").unlink()
+    assert load_character(tmp_path).source.endswith("r.urdf")      # the one model file
+
+
 @pytest.mark.parametrize("key", ["mu", "hm", "max_grf", "height_band"])
 def test_a_zero_the_planner_cannot_take_is_refused_in_the_file(tmp_path, key, capsys):
     write(tmp_path, robot(*LEGS), "r.urdf")
@@ -147,8 +158,8 @@ def test_a_ragged_height_map_names_its_row(tmp_path):
     p.write_text("0,0,0,0\n0,0,0\n0,0,0,0\n")
     with pytest.raises(TerrainError, match="row 2 has 3 values, row 1 has 4"):
         read_height_grid(p)
-    p.write_text("0,0.01\n0.02,0.03\n")
-    assert read_height_grid(p).shape == (2, 2)
+    p.write_text("\ufeff# heights, m\n0,0.01  # first row\n0.02,0.03\n")
+    assert read_height_grid(p).tolist() == [[0.0, 0.01], [0.02, 0.03]]
 
 
 def test_play_mock_with_a_port_is_refused(tmp_path, capsys):

@@ -103,8 +103,9 @@ def resolve(character: str | Path) -> Path:
     if p.is_dir():
         if (p / f"{p.name}.toml").is_file():
             return p / f"{p.name}.toml"
-        for pattern in (("*.toml",), ("*.urdf", "*.xml")):
-            found = sorted(c for pat in pattern for c in p.glob(pat) if c.is_file())
+        tomls = [c for c in p.glob("*.toml") if c.name != "servos.toml"]      # a servo map is no character
+        for found in (tomls, list(p.glob("*.urdf")), [c for c in p.glob("*.xml") if _is_mjcf(c)]):
+            found = sorted(c for c in found if c.is_file())
             if len(found) == 1:
                 return found[0]
             if found:
@@ -120,6 +121,16 @@ def resolve(character: str | Path) -> Path:
                                                                                           else ", and is no folder"))
     raise E.CharacterNotFoundError(character, "character", f"no such file, folder or bundled character "
                                    f"(bundled: {known}{where})")
+
+
+def _is_mjcf(path: Path) -> bool:
+    """Whether an .xml file's root element is <mujoco> (a folder's package.xml or launch file is not)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return b"<mujoco" in head
 
 
 def _sibling_names(sibling: Path, model: Path) -> bool | None:
