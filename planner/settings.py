@@ -160,6 +160,9 @@ class PlanSettings:
             bad("max_froude", "must be a positive number (v^2 / (g L) of the mean speed); 0 on the command line or in a character file: no limit")
         if self.task == "reach" and not (math.isfinite(self.distance) and self.distance >= 0):
             bad("distance", "must be a non-negative number of metres")
+        if self.task == "reach" and self.distance == 0 and self.heading is None:
+            bad("distance", "a reach of 0 m has nothing to do (the optimiser spends its horizon falling): give a "
+                "distance, or --cycle --speed 0 to step in place, or in 3d --heading DEG to turn on the spot")
         if self.task == "cycle" and not math.isfinite(self.speed):
             bad("speed", "must be a finite speed in m/s")
         if self.period is not None and not (self.period > 0):

@@ -166,3 +166,9 @@ def test_play_mock_with_a_port_is_refused(tmp_path, capsys):
     assert main(["play", str(tmp_path / "s.csv"), "--servos", "servo_quad", "--mock", "--port", "/dev/null"]) \
         == exitcodes.BAD_INPUT
     assert "--mock plays on its own emulated bus" in capsys.readouterr().err
+
+
+def test_a_reach_of_nothing_is_refused_unless_it_turns():
+    with pytest.raises(PlannerInputError, match="a reach of 0 m has nothing to do"):
+        PlanSettings(distance=0.0).validate()
+    PlanSettings(distance=0.0, mode="3d", heading=math.radians(90)).validate()
