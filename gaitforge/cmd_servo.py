@@ -250,6 +250,10 @@ def _play_sim(args, smap, sched, stop=None) -> int:
                     realtime=summary.realtime)
     write_summary(sim, log)
     print(sim.text())
+    if sim.fell:                # the playback itself went through; what it drove did not stay up
+        print(f"gaitforge play: the simulated robot fell ({sim.fell_reason}): exit {exitcodes.VERIFY_FAILED}, as a "
+              "failed verify", file=sys.stderr)
+        return exitcodes.VERIFY_FAILED
     return exitcodes.OK
 
 

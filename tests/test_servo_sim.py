@@ -305,3 +305,25 @@ def test_bad_sim_input_is_refused_with_one_line(tmp_path, capsys, quad_plan):
     assert "'supply_v' must be > 0" in capsys.readouterr().err
     assert main(["mockbus", "--servos", servos, "--plan", str(quad_plan)]) == exitcodes.BAD_INPUT
     assert "--plan needs --sim CHARACTER" in capsys.readouterr().err
+
+
+@REALTIME
+@pytest.mark.timeout(120)
+def test_play_sim_exits_5_when_the_robot_falls(fast_sdk, tmp_path, capsys):
+    """The left legs fold to their limits and the right legs stretch in half a second, with a free base:
+    the body rolls over. The playback completes; the exit code says the robot did not stay up."""
+    m = load_character("servo_quad")
+    q0 = m.q0_joints()
+    lo, hi = np.array([j.lower for j in m.joints]), np.array([j.upper for j in m.joints])
+    target = np.where(["_left_" in j.name for j in m.joints], lo, hi)
+    t = np.arange(151) / 100.0
+    pos = q0 + np.clip(t / 0.5, 0, 1)[:, None] * (target - q0)
+    csv = Schedule(t=t, joint_names=m.joint_names, pos=pos, vel=np.gradient(pos, t, axis=0),
+                   tau=np.zeros_like(pos)).write_csv(tmp_path / "fall.csv")
+    log = tmp_path / "run" / "play.csv"
+    rc = main(["play", str(csv), "--servos", str(QUAD_SERVOS), "--sim", "--character", "servo_quad", "--sim-plane",
+               "3d", "--ramp", "0.2", "--no-animation", "--log", str(log)])
+    out, err = capsys.readouterr()
+    assert rc == exitcodes.VERIFY_FAILED, err
+    assert "played 151/151 frames" in out and "simulated robot fell" in err
+    assert json.loads(log.with_suffix(".sim.json").read_text())["fell"] is True
