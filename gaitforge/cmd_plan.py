@@ -386,6 +386,12 @@ def run(args) -> int:
         from gaitforge.servo_maps import load_servo_map
 
         smap = load_servo_map(args.servos)
+        if args.supply is not None:
+            from hw_export.servomap import supply_out_of_range
+
+            why = supply_out_of_range(smap.servos, args.supply)
+            if why:
+                raise PlannerInputError(f"--supply {why}")
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)
     s = settings_from_args(m, args)
     own_step = args.hm is None and m.planning.hm is None     # the step is ours: for the body's size, refined if too coarse

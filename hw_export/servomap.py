@@ -96,6 +96,16 @@ class ServoMap:
         return replace(self, **kw)
 
 
+def supply_out_of_range(servos, volts: float) -> str:
+    """'' when every servo's model takes ``volts`` at its input, else why not: each model's input voltage
+    limits (control table, 0.1 V); outside them a servo reports an input voltage error and holds no torque."""
+    for sp in servos:
+        lo, hi = sp.model.initial("min_voltage_limit") / 10.0, sp.model.initial("max_voltage_limit") / 10.0
+        if not lo <= volts <= hi:
+            return f"{volts:g} V is outside the {sp.model.name}'s input range {lo:g}-{hi:g} V (servos.{sp.joint})"
+    return ""
+
+
 def load_servo_map(path: str | Path) -> ServoMap:
     path = Path(path)
     if not path.is_file():
@@ -208,6 +218,10 @@ def parse_servo_map(data: dict, source: str = "servos.toml") -> ServoMap:
                                        f"is not possible (use mode = \"position\")")
         servos.append(ServoSpec(joint=joint, id=sid, model=model, offset_deg=offset,
                                 direction=int(direction), limits_rad=limits))
+    if supply is not None:
+        why = supply_out_of_range(servos, supply)
+        if why:
+            raise ServoMapError(f"{source}: 'supply_v' {why}")
     overlap = sorted(set(ignore) & {s.joint for s in servos})
     if overlap:
         raise ServoMapError(f"{source}: 'ignore' lists '{overlap[0]}', which is also mapped in [servos]")

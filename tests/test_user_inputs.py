@@ -172,3 +172,18 @@ def test_a_reach_of_nothing_is_refused_unless_it_turns():
     with pytest.raises(PlannerInputError, match="a reach of 0 m has nothing to do"):
         PlanSettings(distance=0.0).validate()
     PlanSettings(distance=0.0, mode="3d", heading=math.radians(90)).validate()
+
+
+def test_a_supply_outside_the_servos_input_range_is_refused(tmp_path):
+    from hw_export.errors import ServoMapError
+    from hw_export.servomap import load_servo_map
+    from urdf_io.character import characters_dir
+
+    text = (characters_dir() / "servo_quad" / "servos.toml").read_text()
+    assert "supply_v = 12.0" in text
+    p = tmp_path / "servos.toml"
+    p.write_text(text.replace("supply_v = 12.0", "supply_v = 30"))
+    with pytest.raises(ServoMapError, match="30 V is outside the XM430-W350's input range 9.5-16 V"):
+        load_servo_map(p)
+    p.write_text(text.replace("supply_v = 12.0", "supply_v = 14.8"))
+    assert load_servo_map(p).supply_v == 14.8
