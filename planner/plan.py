@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -320,7 +321,6 @@ def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
     final = Path(out_dir) if out_dir is not None else None
     if final is None or _seed_only or not (final / "trajectory.npz").is_file():
         return _plan(m, s, final, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
-    import shutil
     import tempfile
 
     for stale in final.glob(STAGING + "*"):      # a run killed outright (SIGKILL) left its staging behind
@@ -348,8 +348,6 @@ STAGING = ".planning-"
 def _interrupted_dir(final: Path) -> Path:
     """``final/interrupted`` (an earlier interrupted iterate there is replaced), or a dated name beside it
     when that path holds anything else."""
-    import shutil
-
     dest = final / INTERRUPTED_DIR
     ours = dest.is_dir() and all(f.is_file() and (f.name in PLAN_FILES or f.match(SOLVER_LOGS)) for f in dest.iterdir())
     if ours:
@@ -365,8 +363,6 @@ def replace_plan_files(src: Path, final: Path) -> None:
     for old in [*final.glob(SOLVER_LOGS), final / "gains.npz"]:
         if old.is_file() and not (src / old.name).exists():
             old.unlink()
-    import shutil
-
     for f in src.iterdir():
         if not f.is_file():
             continue
@@ -664,7 +660,6 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
         return r
     _log(f"  the step is too coarse for this body's motion (joint error per step median {err['median']:.1e}, "
          f"90% {err['p90']:.1e} rad): planning again at {hm * 1e3:g} ms, {nodes} nodes, from this plan", quiet)
-    import shutil
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="gaitforge-refine-") as tmp:
