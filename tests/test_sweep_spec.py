@@ -279,3 +279,25 @@ def test_the_readme_spec_is_valid():
 
     p = prepare(Path(__file__).resolve().parents[1] / "docs" / "sweep_finger_runner.toml")
     assert len(p.designs) == 9 and p.spec.verify and p.spec.map_axes == ("leg_scale", "payload_kg")
+
+
+def test_base_settings_take_the_characters_terrain_and_speed_limit(tmp_path):
+    """As `gaitforge plan`: the character file's terrain and max_froude; nodes grow to fit the limit unless
+    [plan] gives them (then the limit is dropped when they are too few)."""
+    from planner.plan import reach_nodes
+    from urdf_io import load_character
+    from urdf_io.character import characters_dir
+
+    src = characters_dir() / "finger_runner"
+    (tmp_path / "fr.urdf").write_text((src / "finger_runner.urdf").read_text())
+    text = (src / "finger_runner.toml").read_text().replace('"finger_runner.urdf"', '"fr.urdf"')
+    text = text.replace("[planning]", '[planning]\nterrain = { kind = "slope", angle = 10.0, x0 = 0.2 }\nmax_froude = 0.2', 1)
+    (tmp_path / "fr.toml").write_text(text)
+    m = load_character(tmp_path / "fr.toml")
+    vary = '[[vary]]\nname = "v"\nkind = "mu"\nvalues = [1.0, 2.0]\n'
+    grown = base_settings(load_spec(write(tmp_path, 'character = "fr.toml"\n[plan]\ndistance = 8.0\n' + vary)), m)
+    assert grown.terrain.kind == "slope" and grown.max_froude == 0.2
+    assert grown.nodes == reach_nodes(m, grown) > m.planning.nodes
+    fixed = base_settings(load_spec(write(tmp_path, 'character = "fr.toml"\n[plan]\ndistance = 2.0\nnodes = 20\n'
+                                          + vary)), m)
+    assert fixed.nodes == 20 and fixed.max_froude is None and fixed.terrain.kind == "slope"

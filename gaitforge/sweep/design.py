@@ -12,14 +12,15 @@ import numpy as np
 from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.spec import SweepSpec, Vary
 from planner.errors import PlannerInputError
-from planner.plan import body_band, body_grf, body_step
+from planner.errors import TerrainError
+from planner.plan import body_band, body_grf, body_step, reach_nodes
 from planner.settings import PlanSettings
 from urdf_io import variants
 from urdf_io.errors import VariantError
 from urdf_io.morphology import Morphology
 
 # a servo vary plans within 80% of its stall torque and 90% of its no-load speed, as `plan --servos` does
-from gaitforge.cmd_plan import SPEED_DERATE, TORQUE_DERATE, loading_rate  # noqa: E402
+from gaitforge.cmd_plan import MAX_AUTO_NODES, SPEED_DERATE, TORQUE_DERATE, loading_rate, terrain_of  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -44,16 +45,28 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     plan = dict(spec.plan)
     plan["max_loading_rate"] = loading_rate(plan.get("max_loading_rate"), d.max_loading_rate,
                                             plan.get("solver", PlanSettings.solver))
-    hm = d.hm if d.hm is not None else body_step(m, d.plane)
-    band = d.height_band if d.height_band is not None else body_band(m, d.plane)
+    froude = plan.pop("max_froude", d.max_froude)
+    try:
+        terrain = terrain_of(m, None)            # the character file's, as gaitforge plan without --terrain
+    except TerrainError as e:
+        raise SweepSpecError(f"{spec.path}: character: {e}") from None
+    hm = d.hm if d.hm is not None else body_step(m, d.plane, terrain)
+    band = d.height_band if d.height_band is not None else body_band(m, d.plane, terrain)
     s = PlanSettings(distance=d.distance, speed=d.speed, nodes=d.nodes, hm=hm, mu=d.mu,
                      friction_directions=d.friction_directions, mode=d.plane, height_band=band,
                      max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share,
-                     swing_clearance=d.swing_clearance, energy_stage=d.energy)
+                     swing_clearance=d.swing_clearance, energy_stage=d.energy, terrain=terrain,
+                     max_froude=None if not froude else froude)
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
-        return s.with_(**plan).validate()
+        s = s.with_(**plan).validate()
+        # the speed limit, as gaitforge plan fits it: nodes given (in [plan]) and too few drop the limit;
+        # no nodes given grow them until the limit's shortest horizon fits
+        need = reach_nodes(m, s)
+        if need > s.nodes:
+            s = s.with_(max_froude=None) if "nodes" in plan or need > MAX_AUTO_NODES else s.with_(nodes=need)
+        return s.validate()
     except PlannerInputError as e:
         raise SweepSpecError(f"{spec.path}: plan: {e}") from None
 
