@@ -56,7 +56,9 @@ def run_export(args) -> int:
         raise OutputFormatError(f"--out {out}: use .glb, .gltf or .bvh")
     traj = Trajectory.load(args.trajectory)
     report = load_report(args.trajectory)
-    morph = load_character(args.character or traj.character)
+    from gaitforge.plan_character import plan_character
+
+    morph = load_character(args.character or plan_character(traj.character, args.trajectory))
     pose = skeleton_pose(traj, get_dynamics(morph, traj.mode), fps=args.fps, loops=args.loops)
     meta = plan_metadata(traj, report)
     name = meta["character"]

@@ -70,7 +70,10 @@ def _load(args):
 def _morph(args, traj, report=None):
     """The plan's character, with the drives' armature the plan was made with (report.json
     ``joint_armature``, written for ``plan --servos``: the URDF has no such field)."""
-    return with_armature(load_character(getattr(args, "character", None) or traj.character), report)
+    from gaitforge.plan_character import plan_character
+
+    return with_armature(load_character(getattr(args, "character", None)
+                                        or plan_character(traj.character, args.trajectory)), report)
 
 
 def with_armature(morph, report):

@@ -72,7 +72,10 @@ def build_rig(smap: ServoMap, *, character: str | None = None, plan_dir: Path | 
     traj = report = gains = None
     if plan_dir is not None:
         traj, report, gains = load_plan(plan_dir)
-        morph = with_armature(load_character(character or traj.character), report)
+        from gaitforge.plan_character import plan_character
+
+        morph = with_armature(load_character(character or plan_character(traj.character,
+                                                                         Path(plan_dir) / "trajectory.npz")), report)
         _, mu = plan_settings(traj, report, morph)
         if plane == "sagittal" and traj.mode == "3d":
             raise SimInputError("--sim-plane sagittal: the plan is a 3d plan; it cannot be held in a plane")

@@ -85,6 +85,10 @@ def test_a_2x2_sweep_on_a_local_cluster_of_2_workers_gives_the_rows_of_the_4_pla
         assert r["worker"].startswith("tcp://")
         rep = json.loads((tmp_path / "out" / r["plan_dir"] / "report.json").read_text())
         assert rep["iterations"] == direct.report["iterations"]
+        if dict(d.values)["leg_scale"] != 1.0:  # a scaled design exports as itself, not as its base character
+            from gaitforge.cli import main
+
+            assert main(["export", str(tmp_path / "out" / r["plan_dir"]), "--out", str(tmp_path / f"{d.key}.bvh")]) == 0
     for f in ("cost_of_transport.png", "map.png"):
         assert (tmp_path / "out" / f).stat().st_size > 5000
     pq = pytest.importorskip("pyarrow.parquet")

@@ -187,3 +187,17 @@ def test_a_supply_outside_the_servos_input_range_is_refused(tmp_path):
         load_servo_map(p)
     p.write_text(text.replace("supply_v = 12.0", "supply_v = 14.8"))
     assert load_servo_map(p).supply_v == 14.8
+
+
+def test_a_saved_plan_finds_its_own_character(tmp_path):
+    from gaitforge.plan_character import plan_character
+
+    traj = tmp_path / "plan" / "trajectory.npz"
+    traj.parent.mkdir()
+    assert plan_character("/elsewhere/site-packages/gaitforge/characters/canine/canine.toml", traj) == "canine"
+    assert plan_character("/nowhere/mine.toml", traj) == "/nowhere/mine.toml"      # for the loader's error
+    (traj.parent / "mine.toml").write_text("")
+    assert plan_character("mine.toml", traj) == str(traj.parent / "mine.toml")
+    (traj.parent / "character").mkdir()
+    (traj.parent / "character" / "v.toml").write_text("")
+    assert plan_character("/base/finger_runner.toml", traj) == str(traj.parent / "character" / "v.toml")

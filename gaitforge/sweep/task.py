@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitforge.plan_character import CHARACTER_DIR   # in a plan folder: the design as URDF + character file
 from gaitforge.sweep.design import build_variant, design_key
 from gaitforge.sweep.spec import Vary
 from planner.settings import PlanSettings
 from urdf_io.morphology import Morphology
-
-CHARACTER_DIR = "character"    # in a plan folder: the design's Morphology as URDF + character file
 
 
 @dataclass(frozen=True)
