@@ -201,3 +201,14 @@ def test_a_saved_plan_finds_its_own_character(tmp_path):
     (traj.parent / "character").mkdir()
     (traj.parent / "character" / "v.toml").write_text("")
     assert plan_character("/base/finger_runner.toml", traj) == str(traj.parent / "character" / "v.toml")
+
+
+@pytest.mark.timeout(60)
+def test_a_malformed_scheduler_address_is_one_line_bad_input(address="notaurl"):
+    pytest.importorskip("distributed")
+    from gaitforge.sweep.cluster import dask_client
+    from gaitforge.sweep.errors import SchedulerError
+
+    with pytest.raises(SchedulerError, match="not a scheduler address, expected tcp://HOST:PORT"):
+        with dask_client(address):
+            pass

@@ -49,6 +49,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None, thread
             client = Client(scheduler)      # waits dask's distributed.comm.timeouts.connect (30 s)
         except (OSError, TimeoutError) as e:
             raise SchedulerError(f"--scheduler {scheduler}: cannot connect ({' '.join(str(e).split()) or type(e).__name__})") from None
+        except (ValueError, TypeError) as e:      # a malformed address: dask's own parse error
+            raise SchedulerError(f"--scheduler {scheduler}: not a scheduler address, expected tcp://HOST:PORT "
+                                 f"({' '.join(str(e).split())})") from None
         try:
             yield client
         finally:
