@@ -29,6 +29,7 @@ def _load_modules():
 def build_parser(mods=None) -> argparse.ArgumentParser:
     mods = _load_modules() if mods is None else mods
     p = argparse.ArgumentParser(prog="gaitforge", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"gaitforge {_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for m in mods:
@@ -40,6 +41,16 @@ def _terminate(signum, frame):
     """SIGTERM (``timeout``, a batch scheduler) is Ctrl-C: the command stops through its own clean path
     (a solve saves its iterate, playback takes its safe stop; they install their own handlers)."""
     raise KeyboardInterrupt
+
+
+def _version() -> str:
+    """The installed distribution's version ('unknown' when run from a checkout that is not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("gaitforge")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def main(argv: list[str] | None = None) -> int:

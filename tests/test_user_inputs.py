@@ -212,3 +212,11 @@ def test_a_malformed_scheduler_address_is_one_line_bad_input(address="notaurl"):
     with pytest.raises(SchedulerError, match="not a scheduler address, expected tcp://HOST:PORT"):
         with dask_client(address):
             pass
+
+
+def test_the_version_is_the_installed_one(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out.strip() == f"gaitforge {version('gaitforge')}"
