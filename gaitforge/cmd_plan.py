@@ -190,11 +190,10 @@ def settings_from_args(m, args) -> PlanSettings:
         raise _from_file(e, m, args) from None
 
 
-# PlanSettings fields a character file's [planning] can set, and the option that overrides each
-_FILE_KEYS = {"distance": "distance", "speed": "speed", "nodes": "nodes", "hm": "hm", "mu": "mu",
-              "friction_directions": "friction_directions", "mode": "plane", "height_band": "height_band",
-              "max_grf": "max_grf", "max_froude": "max_froude", "load_share": "load_share",
-              "swing_clearance": "swing_clearance", "max_loading_rate": "max_loading_rate"}
+# PlanSettings fields a character file's [planning] can set under the same name as the option that
+# overrides it (the plane is the field mode)
+_FILE_KEYS = {f: f for f in ("distance", "speed", "nodes", "hm", "mu", "friction_directions", "height_band",
+                             "max_grf", "max_froude", "load_share", "swing_clearance", "max_loading_rate")} | {"mode": "plane"}
 
 
 def _from_file(e: PlannerInputError, m, args) -> PlannerInputError:

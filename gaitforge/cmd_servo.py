@@ -79,16 +79,14 @@ def cmd_schedule(args) -> int:
     from planner.schedule import from_trajectory
     from planner.trajectory import Trajectory
 
-    from planner.trajectory import load_report
+    from planner.trajectory import load_report, unconverged_reason
 
     if Path(args.trajectory).is_dir():        # a plan's folder, as verify, animate, plot and export take
         args.trajectory = str(Path(args.trajectory) / "trajectory.npz")
     traj = Trajectory.load(args.trajectory)
     report = load_report(args.trajectory)
-    if report and not report.get("converged", False):
-        bad = [k for k, ok in (report.get("within_tolerance") or {}).items() if not ok]
-        why = ("interrupted" if report.get("interrupted") else
-               f"residuals over tolerance: {', '.join(bad)}" if bad else f"solver: {report.get('status', 'unknown')}")
+    why = unconverged_reason(report) if report else ""
+    if why:
         print(f"gaitforge schedule: warning: {args.trajectory} is a plan that did not converge ({why}); its motion "
               "may not be physically possible", file=sys.stderr)
     sched = from_trajectory(traj, rate_hz=args.rate, loops=args.loops)

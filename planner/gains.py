@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.trajectory import TrajectoryFileError
+from planner.trajectory import TrajectoryFileError, npz_error_text
 
 _ARRAYS = ("t", "x_names", "x_ref", "u_names", "u_ref", "K", "u_max")
 
@@ -106,10 +106,7 @@ class Gains:
         except FileNotFoundError:
             raise GainsFileError(f"{path}: no such file") from None
         except Exception as e:  # zipfile (a truncated archive), ValueError for objects, EOFError, ...
-            why = str(e) or type(e).__name__
-            if "allow_pickle" in why:   # numpy's message for anything that is not an .npz/.npy, or holds objects
-                why = "not an .npz archive of plain arrays (pickled objects are never loaded)"
-            raise GainsFileError(f"{path}: not a readable gains .npz: {why}") from None
+            raise GainsFileError(f"{path}: not a readable gains .npz: {npz_error_text(e)}") from None
         g = cls(t=d["t"].astype(float), x_names=tuple(str(s) for s in d["x_names"]), x_ref=d["x_ref"].astype(float),
                 u_names=tuple(str(s) for s in d["u_names"]), u_ref=d["u_ref"].astype(float),
                 K=d["K"].astype(float), u_max=d["u_max"].astype(float))

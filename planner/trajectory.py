@@ -157,10 +157,7 @@ class Trajectory:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
         except Exception as e:  # zipfile, ValueError for object arrays, ...
-            why = str(e)
-            if "allow_pickle" in why:   # numpy's message for anything that is not an .npz/.npy, or holds objects
-                why = "not an .npz archive of plain arrays (pickled objects are never loaded)"
-            raise TrajectoryFileError(f"{path}: not a readable trajectory .npz: {why}") from None
+            raise TrajectoryFileError(f"{path}: not a readable trajectory .npz: {npz_error_text(e)}") from None
         kw = {}
         for f in fields(cls):
             if f.name not in data and f.name in OPTIONAL:
@@ -202,6 +199,26 @@ def _convert(name: str, v: np.ndarray):
         return v.astype(int)
     return v.astype(float)
 
+
+
+def npz_error_text(e: Exception) -> str:
+    """Why ``np.load(..., allow_pickle=False)`` failed, for people (numpy's own advice to allow pickles is
+    not passed on: pickles are never loaded)."""
+    why = str(e) or type(e).__name__
+    if "allow_pickle" in why:   # numpy's message for anything that is not an .npz/.npy, or holds objects
+        why = "not an .npz archive of plain arrays (pickled objects are never loaded)"
+    return why
+
+
+def unconverged_reason(report: dict) -> str:
+    """'' when report.json says the plan converged, else why not: interrupted, the residuals over
+    tolerance, or the solver's status."""
+    if report.get("interrupted"):
+        return f"interrupted ({report.get('status', '?')})"
+    if report.get("converged", False):
+        return ""
+    bad = [k for k, ok in (report.get("within_tolerance") or {}).items() if not ok]
+    return f"residuals over tolerance: {', '.join(bad)}" if bad else f"solver: {report.get('status', 'unknown')}"
 
 
 def load_report(traj_path: str | Path) -> dict:

@@ -36,7 +36,7 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.gains import Gains
-from planner.trajectory import Trajectory
+from planner.trajectory import Trajectory, unconverged_reason
 from sim_playback.contact_match import agreement, mismatches, planned_at
 from sim_playback.control import FeedbackLaw, JointPD, interval, resolve_control, stable_dt
 from sim_playback.errors import ControlModeError, PhysicsEngineMissing, ReplayModelError
@@ -946,11 +946,9 @@ def _plan_check(report: dict | None, integrator: str) -> Check:
                      "not applied", gate=False)
     if report.get("interrupted"):
         return Check("plan", False, f"the plan was interrupted ({report.get('status', '?')}): its arrays are an iterate")
-    if report.get("converged") is False:
-        bad = [k for k, ok in (report.get("within_tolerance") or {}).items() if not ok]
-        return Check("plan", False, "the plan did not converge (" + (f"residuals over tolerance: {', '.join(bad)}"
-                                                                     if bad else f"solver: {report.get('status', '?')}")
-                     + ")")
+    why = unconverged_reason(report) if report.get("converged") is False else ""
+    if why:
+        return Check("plan", False, f"the plan did not converge ({why})")
     return Check("plan", True, f"converged ({report.get('status', '?')})")
 
 

@@ -20,7 +20,7 @@ from urdf_io.errors import VariantError
 from urdf_io.morphology import Morphology
 
 # a servo vary plans within 80% of its stall torque and 90% of its no-load speed, as `plan --servos` does
-from gaitforge.cmd_plan import MAX_AUTO_NODES, SPEED_DERATE, TORQUE_DERATE, loading_rate, terrain_of  # noqa: E402
+from gaitforge.cmd_plan import MAX_AUTO_NODES, SPEED_DERATE, TORQUE_DERATE, _froude, loading_rate, terrain_of  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
                      friction_directions=d.friction_directions, mode=d.plane, height_band=band,
                      max_grf=d.max_grf if d.max_grf is not None else body_grf(m), load_share=d.load_share,
                      swing_clearance=d.swing_clearance, energy_stage=d.energy, terrain=terrain,
-                     max_froude=None if not froude else froude)
+                     max_froude=_froude(froude))
     if plan.get("task") == "cycle" and "nodes" not in plan:
         plan["nodes"] = 40
     try:
