@@ -218,28 +218,37 @@ MAX_AUTO_NODES = 2000   # the most nodes the speed limit may add unasked (a 40 s
 
 
 def fit_speed_limit(m, s: PlanSettings, args) -> PlanSettings:
-    """The reach's horizon and its speed limit: without --nodes, the nodes grow until the limit's shortest
-    horizon fits; with --nodes too few for the character's default limit, the limit is dropped (and said
-    so); with --nodes too few for an asked --max-froude, ``plan`` refuses the task."""
+    """The reach's horizon and its speed limit, as ``speed_limit_fit`` fits them to the command line's
+    --nodes and --max-froude; what it changed is said on stderr (not with --quiet)."""
+    s, said = speed_limit_fit(m, s, nodes_given=args.nodes is not None,
+                              froude_given=getattr(args, "max_froude", None) is not None)
+    if said and not getattr(args, "quiet", False):
+        print(f"  {said}", file=sys.stderr)
+    return s
+
+
+def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool) -> tuple[PlanSettings, str | None]:
+    """The reach's horizon and its speed limit, and a sentence saying what changed (None if nothing):
+    without given nodes, the nodes grow until the limit's shortest horizon fits (ImpossibleTaskError past
+    MAX_AUTO_NODES); with nodes too few for the character's default limit, the limit is dropped; with
+    nodes too few for a given limit, the settings stay (the planner's precheck says what the limit needs).
+    Pure: ``gaitforge plan`` and a sweep's base settings fit the same way."""
     need = reach_nodes(m, s)
     if need <= s.nodes:
-        return s
-    quiet = getattr(args, "quiet", False)
-    if args.nodes is not None:
-        if getattr(args, "max_froude", None) is not None:
-            return s     # asked for both: precheck says what the limit needs
-        if not quiet:
-            print(f"  {s.nodes} nodes are too few for {s.distance:g} m within the default speed limit (Froude "
-                  f"{s.max_froude:g}, {need} nodes): planned without it", file=sys.stderr)
-        return s.with_(max_froude=None).validate()
+        return s, None
+    if nodes_given:
+        if froude_given:
+            return s, None
+        return s.with_(max_froude=None).validate(), (
+            f"{s.nodes} nodes are too few for {s.distance:g} m within the default speed limit (Froude "
+            f"{s.max_froude:g}, {need} nodes): planned without it")
     if need > MAX_AUTO_NODES:
         raise ImpossibleTaskError(f"--distance {s.distance:g} m within Froude {s.max_froude:g} needs {need} nodes of "
                                   f"{s.hm:g} s (at most {MAX_AUTO_NODES} are planned unasked): plan a shorter "
                                   "distance, or give --nodes, or --max-froude 0 for no speed limit")
-    if not quiet:
-        print(f"  {s.nodes} -> {need} nodes: {s.distance:g} m within Froude {s.max_froude:g} takes longer than "
-              f"{s.nodes} nodes of {s.hm:g} s", file=sys.stderr)
-    return s.with_(nodes=need).validate()
+    return s.with_(nodes=need).validate(), (
+        f"{s.nodes} -> {need} nodes: {s.distance:g} m within Froude {s.max_froude:g} takes longer than "
+        f"{s.nodes} nodes of {s.hm:g} s")
 
 
 def _froude(value: float | None) -> float | None:

@@ -10,6 +10,7 @@ from gaitforge import cli
 from gaitforge.sweep.design import base_settings, build_variant, design_key, designs, grid_values
 from gaitforge.sweep.run import prepare
 from gaitforge.sweep.spec import RESULT_COLUMNS, load_spec
+from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.store import ResultStore, parse_row, write_parquet
 from gaitforge.sweep.task import run_design
 
@@ -301,3 +302,9 @@ def test_base_settings_take_the_characters_terrain_and_speed_limit(tmp_path):
     fixed = base_settings(load_spec(write(tmp_path, 'character = "fr.toml"\n[plan]\ndistance = 2.0\nnodes = 20\n'
                                           + vary)), m)
     assert fixed.nodes == 20 and fixed.max_froude is None and fixed.terrain.kind == "slope"
+    # a limit that needs more nodes than plan grows unasked is refused, as by gaitforge plan, naming the way out
+    with pytest.raises(SweepSpecError, match=r"plan: .*needs \d+ nodes.*max_froude = 0"):
+        base_settings(load_spec(write(tmp_path, 'character = "fr.toml"\n[plan]\ndistance = 400.0\n' + vary)), m)
+    free = base_settings(load_spec(write(tmp_path, 'character = "fr.toml"\n[plan]\ndistance = 400.0\nmax_froude = 0\n'
+                                         + vary)), m)
+    assert free.max_froude is None and free.nodes == m.planning.nodes

@@ -11,16 +11,16 @@ import numpy as np
 
 from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.spec import SweepSpec, Vary
-from planner.errors import PlannerInputError
+from planner.errors import ImpossibleTaskError, PlannerInputError
 from planner.errors import TerrainError
-from planner.plan import body_band, body_grf, body_step, reach_nodes
+from planner.plan import body_band, body_grf, body_step
 from planner.settings import PlanSettings
 from urdf_io import variants
 from urdf_io.errors import VariantError
 from urdf_io.morphology import Morphology
 
 # a servo vary plans within 80% of its stall torque and 90% of its no-load speed, as `plan --servos` does
-from gaitforge.cmd_plan import MAX_AUTO_NODES, SPEED_DERATE, TORQUE_DERATE, _froude, loading_rate, terrain_of  # noqa: E402
+from gaitforge.cmd_plan import SPEED_DERATE, TORQUE_DERATE, _froude, loading_rate, speed_limit_fit, terrain_of  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -61,12 +61,11 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
         plan["nodes"] = 40
     try:
         s = s.with_(**plan).validate()
-        # the speed limit, as gaitforge plan fits it: nodes given (in [plan]) and too few drop the limit;
-        # no nodes given grow them until the limit's shortest horizon fits
-        need = reach_nodes(m, s)
-        if need > s.nodes:
-            s = s.with_(max_froude=None) if "nodes" in plan or need > MAX_AUTO_NODES else s.with_(nodes=need)
-        return s.validate()
+        # the speed limit, as gaitforge plan fits it
+        s, _ = speed_limit_fit(m, s, nodes_given="nodes" in plan, froude_given="max_froude" in spec.plan)
+        return s
+    except ImpossibleTaskError as e:
+        raise SweepSpecError(f"{spec.path}: plan: {e}; give [plan] nodes or max_froude = 0") from None
     except PlannerInputError as e:
         raise SweepSpecError(f"{spec.path}: plan: {e}") from None
 
