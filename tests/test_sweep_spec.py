@@ -187,6 +187,30 @@ def test_store_drops_a_row_cut_short_and_keeps_finished_ones(tmp_path):
     assert [r["mu"] for r in back] == [1.0, 2.0] and back[0]["converged"] is True and back[1]["verified"] is None
 
 
+def test_store_plans_again_a_row_whose_verification_did_not_run_and_sets_aside_another_specs_rows(tmp_path):
+    """A row whose replay could not run (a worker without MuJoCo) is not finished: it is not in done_keys
+    and its new row replaces it. Rows of designs the spec no longer has move to results-earlier.csv,
+    nothing lost."""
+    from gaitforge.sweep.store import done_keys
+
+    cols = ["mu"] + list(RESULT_COLUMNS)
+    with ResultStore(tmp_path, cols) as st:
+        st.add("k1", {"mu": 1.0, "converged": True, "plan_dir": "plans/k1", "design": "k1", "verified": False,
+                      "reason": "verify error: No module named 'mujoco'"}, [("report.json", b"{}")])
+        st.add("old", {"mu": 9.0, "converged": True, "plan_dir": "plans/old", "design": "old"}, [])
+        assert st.done_keys() == {"old"}
+    assert done_keys(tmp_path) == {"old"}
+    with ResultStore(tmp_path, cols) as st:
+        assert st.set_aside({"k1", "k2"}) == 1
+        st.add("k1", {"mu": 1.0, "converged": True, "plan_dir": "plans/k1", "design": "k1", "verified": True}, [])
+        rows = st.rows()
+    assert [(r["design"], r["verified"]) for r in rows] == [("k1", "true")]
+    with open(tmp_path / "results-earlier.csv", newline="") as f:
+        earlier = list(csv.DictReader(f))
+    assert [r["design"] for r in earlier] == ["old"] and earlier[0]["mu"] == "9.0"
+    assert (tmp_path / "plans/old").is_dir()
+
+
 def test_one_store_per_folder(tmp_path):
     from gaitforge.sweep.errors import SweepResultsError
 

@@ -100,6 +100,11 @@ def run_sweep(p: Prepared, out: str | Path, *, scheduler: str | None = None, wor
         client = stack.enter_context(dask_client(scheduler, workers, threads_per_worker, dashboard_address)) \
             if todo else None
         store = stack.enter_context(ResultStore(out, p.columns))
+        moved = store.set_aside({d.key for d in p.designs})
+        if moved:
+            echo(f"  {moved} row{'s' if moved != 1 else ''} of {out / 'results.csv'} {'are' if moved != 1 else 'is'} "
+                 "of designs this spec no longer has (its [plan], varies or character changed): moved to "
+                 f"{out / 'results-earlier.csv'}")
         n_conv = sum(1 for r in typed_rows(p, store) if r["converged"])
         if todo:
             from distributed import as_completed

@@ -4,7 +4,10 @@ folder) and DIR/results.parquet (a typed copy of the CSV when pyarrow is install
 A row is appended only after its plan folder is complete (written under a temporary name, then
 renamed), and each row is flushed to disk on its own: a sweep killed at any moment keeps every row
 it wrote, and a row in the CSV always has its folder. A line cut short by a kill is dropped when the
-file is opened again (that design is planned again).
+file is opened again (that design is planned again). A row whose verification could not run (``reason``
+"verify error: ...", e.g. a worker without MuJoCo) is not a finished design: a re-run plans it again
+and its new row replaces the old one. Rows of designs the spec no longer has (its [plan], varies or
+character changed) move to DIR/results-earlier.csv, so that results.csv holds this spec's designs.
 """
 from __future__ import annotations
 
@@ -61,13 +64,21 @@ def check_header(out: str | Path, columns: list[str]) -> None:
                                 f"this spec writes {', '.join(columns)}: use another --out")
 
 
+RETRY_REASON = "verify error:"   # a row whose replay could not run: planned again on a re-run
+
+
+def _finished(r: dict) -> bool:
+    return not (r.get("reason") or "").startswith(RETRY_REASON)
+
+
 def done_keys(out: str | Path) -> set[str]:
-    """The designs DIR/results.csv holds (empty when there is none), read without opening the store."""
+    """The designs DIR/results.csv holds finished (empty when there is none), read without opening the
+    store."""
     path = Path(out) / "results.csv"
     if not path.is_file():
         return set()
     with open(path, newline="", encoding="utf-8") as f:
-        return {r.get("design") for r in csv.DictReader(f) if None not in r.values()} - {None}
+        return {r.get("design") for r in csv.DictReader(f) if None not in r.values() and _finished(r)} - {None}
 
 
 class ResultStore:
@@ -126,7 +137,38 @@ class ResultStore:
             return [r for r in csv.DictReader(f) if None not in r.values() and None not in r]
 
     def done_keys(self) -> set[str]:
-        return {r["design"] for r in self.rows()}
+        return {r["design"] for r in self.rows() if _finished(r)}
+
+    def set_aside(self, keep: set[str]) -> int:
+        """Move every row whose design is not in ``keep`` to DIR/results-earlier.csv (appended; its
+        plan folders stay); the number moved."""
+        rows = self.rows()
+        gone = [r for r in rows if r["design"] not in keep]
+        if gone:
+            earlier = self.out / "results-earlier.csv"
+            new = not earlier.exists() or earlier.stat().st_size == 0
+            with open(earlier, "a", newline="", encoding="utf-8") as f:
+                w = csv.writer(f, lineterminator="\n")
+                if new:
+                    w.writerow(self.columns)
+                w.writerows([[r.get(c, "") for c in self.columns] for r in gone])
+                f.flush()
+                os.fsync(f.fileno())
+            self._rewrite([r for r in rows if r["design"] in keep])
+        return len(gone)
+
+    def _rewrite(self, rows: list[dict]) -> None:
+        """results.csv with just ``rows`` (written under a temporary name, then renamed)."""
+        self._f.close()
+        tmp = self.csv.with_name(self.csv.name + ".part")
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(self.columns)
+            w.writerows([[r.get(c, "") for c in self.columns] for r in rows])
+            f.flush()
+            os.fsync(f.fileno())
+        tmp.replace(self.csv)
+        self._f = open(self.csv, "a", newline="", encoding="utf-8")
 
     def add(self, key: str, row: dict, files) -> None:
         """Write a design's plan folder (``files``: (relative name, bytes)), then append its row."""
@@ -142,6 +184,9 @@ class ResultStore:
         if final.exists():                     # an earlier run's folder whose row was never written
             shutil.rmtree(final)
         part.rename(final)
+        rows = self.rows()
+        if any(r["design"] == key for r in rows):   # a row planned again (its verification could not run)
+            self._rewrite([r for r in rows if r["design"] != key])
         self._write_line([format_value(row.get(c)) for c in self.columns])
 
 
