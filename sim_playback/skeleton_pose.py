@@ -88,8 +88,9 @@ class SkeletonPose:
 
 
 def frame_grid(traj: Trajectory, fps: float, loops: int = 1) -> tuple[np.ndarray, np.ndarray, float]:
-    """(frame times s (F,), plan times s (F,), frame time s). The plan time of a cycle's frame is its
-    time within its period; frame ``loops n`` is the last node of the last period."""
+    """(frame times s (F,), plan times s (F,), frame time s). A reach's frame f is at f / fps, the last
+    at or after its end T showing the pose at T. The plan time of a cycle's frame is its time within its
+    period; frame ``loops n`` is the last node of the last period."""
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 0 < fps <= 10_000):
         raise OutputFormatError(f"--fps {fps!r}: must be a number above 0 and at most 10000")
     if not (isinstance(loops, int) and 1 <= loops <= 10_000):
@@ -98,8 +99,13 @@ def frame_grid(traj: Trajectory, fps: float, loops: int = 1) -> tuple[np.ndarray
     if traj.task != "cycle":
         if loops != 1:
             raise ExportError(f"--loops {loops}: only a cycle loops (task 'cycle'); this plan is a {traj.task}")
-        times = frame_times(T, fps)
-        return times, times.copy(), (1.0 / fps)
+        # frame f at f / fps, and the last frame at or after the plan's end holding its final pose (the
+        # frames stopped up to a frame short of it: --fps 1 on a 0.46 s reach gave one still frame)
+        n = int(math.ceil(T * fps - 1e-9))
+        if n + 1 > MAX_FRAMES:
+            raise ExportError(f"--fps {fps:g}: {n + 1} frames, more than {MAX_FRAMES}")
+        times = np.arange(n + 1) / fps
+        return times, np.minimum(times, T), (1.0 / fps)
     n = max(1, int(round(T * fps)))
     if loops * n + 1 > MAX_FRAMES:
         raise ExportError(f"--loops {loops} at --fps {fps:g}: {loops * n + 1} frames, more than {MAX_FRAMES}")

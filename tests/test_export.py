@@ -90,12 +90,13 @@ def quad3d(tmp_path_factory):
 
 # --- the plan, independently of the exporter ------------------------------------------------------
 def expected_times(traj: Trajectory, fps: float, loops: int = 1) -> tuple[np.ndarray, float]:
-    """The contract's frame times: f / fps up to T for a reach; T / round(T fps) for a cycle."""
+    """The contract's frame times: f / fps for a reach, the last at or after T (showing the pose at T);
+    T / round(T fps) for a cycle."""
     T = float(traj.t[-1])
     if traj.task == "cycle":
         n = round(T * fps)
         return np.arange(loops * n + 1) * (T / n), T / n
-    return np.arange(math.floor(T * fps + 1e-9) + 1) / fps, 1.0 / fps
+    return np.arange(math.ceil(T * fps - 1e-9) + 1) / fps, 1.0 / fps
 
 
 def plan_heads(traj: Trajectory, times: np.ndarray) -> np.ndarray:
@@ -491,6 +492,23 @@ def test_export_prints_what_it_wrote(plans, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "c.bvh" in out and "3 loops" in out and "frames" in out
     assert (tmp_path / "c.bvh").read_text().startswith("HIERARCHY\nROOT palm\n")
+
+
+def test_a_reach_export_ends_on_the_plans_last_pose():
+    """A reach's frames are f / fps and the last one shows the plan's end: a 0.46 s reach at 1 fps is two
+    frames, the start and the end (it was one still frame), and at 30 fps the 15th frame holds the end."""
+    m = hopper()
+    dyn = get_dynamics(m, "sagittal")
+    lay = dyn.layout
+    t = np.linspace(0.0, 0.46, 24)
+    q = np.zeros((24, lay.nq))
+    q[:, 0], q[:, 1] = 0.5 * t, 0.4
+    traj = make_traj(m, "sagittal", t, q, np.zeros_like(q), np.zeros((23, lay.nj)), np.zeros((23, 1, 3)))
+    for fps, frames in ((1.0, 2), (30.0, 15)):
+        pose = skeleton_pose(traj, dyn, fps=fps)
+        assert pose.n_frames == frames and pose.frame_time == pytest.approx(1 / fps)
+        assert pose.t[-1] >= t[-1] > pose.t[-2]
+        assert pose.world_pos[-1, 0] == pytest.approx(traj.body_pos[-1, 0], abs=1e-9)
 
 
 def test_read_back_at_the_nodes_when_frames_fall_on_them(tmp_path):
