@@ -130,6 +130,12 @@ class ReplaySettings:
     clip_effort: bool = True           # saturate the joint torque at the URDF effort limit
     perturbation: Perturbation | None = None   # model error of a robustness replay
 
+    @property
+    def timeconst_used(self) -> float:
+        """The contact time constant MuJoCo uses, s: at least twice the physics step (its solref safety
+        rule raises a smaller one to that)."""
+        return max(self.contact_timeconst, 2.0 * self.dt)
+
     def gains(self, mass: float, length: float) -> tuple[float, float]:
         """(Kp N m/rad, Kd N m s/rad) for a character of ``mass`` kg and length scale ``length`` m."""
         mgl = mass * GRAVITY * length

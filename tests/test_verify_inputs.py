@@ -103,3 +103,29 @@ def test_schedule_takes_the_plan_folder_and_verify_json_a_file(plan_dir, tmp_pat
     assert (tmp_path / "s.csv").read_text().startswith("t,")
     assert cli.main(["verify", str(plan_dir), "--json", str(tmp_path)]) == exitcodes.BAD_INPUT
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_the_contact_time_constant_said_is_the_one_mujoco_uses():
+    """MuJoCo raises a solref time constant below twice its step to that (its safety rule): a ball dropped
+    on a plane with 2 or 3 ms at a 2 ms step moves as with 4 ms, not as with 6 ms; verify says 4 ms."""
+    import mujoco
+    import numpy as np
+
+    from sim_playback.replay import ReplaySettings
+
+    def drop(tc: float) -> np.ndarray:
+        xml = (f'<mujoco><option timestep="0.002"/><worldbody><geom type="plane" size="1 1 .1" solref="{tc} 1"/>'
+               f'<body pos="0 0 0.05"><freejoint/><geom type="sphere" size="0.02" mass="1" solref="{tc} 1"/>'
+               '</body></worldbody></mujoco>')
+        m = mujoco.MjModel.from_xml_string(xml)
+        d = mujoco.MjData(m)
+        z = []
+        for _ in range(200):
+            mujoco.mj_step(m, d)
+            z.append(d.qpos[2])
+        return np.array(z)
+
+    assert np.array_equal(drop(0.002), drop(0.004)) and np.array_equal(drop(0.003), drop(0.004))
+    assert not np.array_equal(drop(0.006), drop(0.004))
+    assert ReplaySettings(dt=0.002, contact_timeconst=0.002).timeconst_used == 0.004
+    assert ReplaySettings().timeconst_used == ReplaySettings().contact_timeconst
