@@ -30,6 +30,7 @@ PROFILE_MARGIN = 1.25          # Profile Velocity = margin x the speed a frame n
 CURRENT_MARGIN = 1.5           # current_position: Goal Current (a limit) = margin x |I(tau)| + floor
 CURRENT_FLOOR = 0.1            # ... with a floor of this fraction of the Current Limit
 EXTENDED_RANGE = 1_048_575     # position range of current-based position mode (pulses)
+CURRENT_START_TOL_RAD = 0.1   # rad: in mode "current" every joint must stand this close to frame 0 (no ramp)
 FEEDBACK_ADDR, FEEDBACK_SIZE = 126, 10   # present current/load, velocity, position
 STATUS_OVERHEAD = 11           # bytes of a status packet besides its data
 SYNC_OVERHEAD = 14             # bytes of a sync instruction besides its per-servo data
@@ -92,6 +93,7 @@ class PlaybackPlan:
     write_address: int
     write_size: int
     budget: WireBudget
+    start_ticks: np.ndarray | None = None    # (ns,) frame 0's positions, pulses (every mode)
 
     @property
     def ids(self) -> tuple[int, ...]:
@@ -246,7 +248,7 @@ def plan_playback(schedule: Schedule, smap: ServoMap) -> PlaybackPlan:
                         goal_ticks=None if mode == "current" else ticks,
                         profile_velocity=None if mode == "current" else prof,
                         goal_current=None if mode == "position" else cur,
-                        write_address=addr, write_size=size, budget=budget)
+                        write_address=addr, write_size=size, budget=budget, start_ticks=ticks[0].copy())
 
 
 def check_bus(bus, plan: PlaybackPlan) -> None:
@@ -275,6 +277,16 @@ def check_bus(bus, plan: PlaybackPlan) -> None:
                 raise PreflightError(f"{_where(s, k, plan.schedule)}: position {col[k]} pulses is outside the "
                                      f"servo's configured Position Limits {lo}..{hi}", joint=s.joint,
                                      frame=k, servo_id=s.id)
+        if plan.mode == "current" and plan.start_ticks is not None:
+            # current mode streams torques from where the robot stands: there is no ramp to frame 0
+            present = bus.read(s.id, 132, 4, signed=True)
+            off = s.direction * ((present - int(plan.start_ticks[i]) + 2048) % 4096 - 2048) * 2 * math.pi / 4096  # joint rad
+            if abs(off) > CURRENT_START_TOL_RAD:
+                raise PreflightError(f"{_where(s)}: it stands {off:+.3f} rad from frame 0's position and mode "
+                                     f"\"current\" has no ramp to it (it streams torques): pose the robot within "
+                                     f"{CURRENT_START_TOL_RAD:g} rad of the first frame, or play in "
+                                     "\"current_position\", which ramps; before frame 0", joint=s.joint,
+                                     servo_id=s.id)
         if plan.mode != "position":
             limit = bus.read(s.id, 38, 2)
             col = np.abs(plan.goal_current[:, i])

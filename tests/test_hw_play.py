@@ -283,12 +283,32 @@ def test_current_mode_sends_torque_only(fast_sdk, tmp_path):
     sched = sine_schedule(j, rate=100, duration=0.3)
     smap = servo_map(j, mode="current", at_end="hold")
     with MockBus.from_servo_map(smap) as mb:
+        for s in smap.servos:          # posed within 0.1 rad of frame 0: current mode has no ramp
+            mb.set_position(s.id, expected_ticks(sched, smap)[s.id][0] + 40)
         summary = play(sched, smap, port=mb.path, log_path=tmp_path / "c.csv")
         assert mb.goal_writes() == [] and summary.ramp_frames == 0
         for s in smap.servos:
             want = torque_to_current_units(sched.tau[-1, sched.joint_index(s.joint)], s.model, s.direction)
             assert mb.register(s.id, "goal_current") == want
             assert mb.register(s.id, "operating_mode") == 0
+
+
+@pytest.mark.timeout(30)
+def test_current_mode_refuses_a_robot_that_stands_away_from_frame_0(fast_sdk, tmp_path):
+    """Current mode streams torques with no ramp: a joint 0.3 rad from frame 0 (one turn away counts as
+    there: multi-turn counts) is refused in pre-flight, naming it, with torque never enabled."""
+    j = J12[:2]
+    sched = sine_schedule(j, rate=100, duration=0.3)
+    smap = servo_map(j, mode="current", at_end="hold")
+    first = expected_ticks(sched, smap)
+    with MockBus.from_servo_map(smap) as mb:
+        mb.set_position(1, first[1][0] + 4096)
+        mb.set_position(2, first[2][0] + round(0.3 * 4096 / (2 * np.pi)))
+        with pytest.raises(PreflightError, match=r"j02.*: it stands -0\.3\d* rad from frame 0.*current_position") as e:
+            play(sched, smap, port=mb.path, log_path=tmp_path / "c.csv")
+        assert e.value.joint == "j02"
+        assert all(mb.register(s.id, "torque_enable") == 0 for s in smap.servos)
+        assert mb.register(1, "goal_current") == 0
 
 
 @pytest.mark.timeout(30)
