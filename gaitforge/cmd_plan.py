@@ -363,6 +363,20 @@ def apply_servo_limits(m, servo_map, supply_voltage_v: float | None = None):
     return replace(m, joints=tuple(joints))
 
 
+def unmapped_joints_note(m, servo_map, mode: str) -> str | None:
+    """A sentence naming the joints this plan moves that the servo map neither drives nor ignores (they
+    are planned at their URDF limits, and `gaitforge play` refuses a schedule with them); None if none."""
+    from planner.dynamics import layout
+
+    mapped = {s.joint for s in servo_map.servos} | set(servo_map.ignore)
+    free = [j for j in layout(m, mode).joint_names if j not in mapped]
+    if not free:
+        return None
+    lim = {j.name: j.effort for j in m.joints}
+    return (f"{servo_map.source}: no servo for {', '.join(f'{j} ({lim[j]:g} N m)' for j in free)}: planned at "
+            "the URDF's torque limit; `gaitforge play` refuses a joint neither mapped nor in the map's 'ignore'")
+
+
 def servo_torque_speed(servo_map) -> tuple[tuple[str, float], ...]:
     """(joint, slope N m s/rad) of each servo's torque-speed line (stall torque / no-load speed), for
     PlanSettings.torque_speed: the plan keeps |tau + slope qd| within its torque box."""
@@ -402,6 +416,10 @@ def run(args) -> int:
                 raise PlannerInputError(f"--supply {why}")
         m = apply_servo_limits(m, smap, args.supply if args.supply is not None else smap.supply_v)
     s = settings_from_args(m, args)
+    if smap is not None and not args.quiet:
+        note = unmapped_joints_note(m, smap, s.mode)
+        if note:
+            print(f"  {note}", file=sys.stderr)
     own_step = args.hm is None and m.planning.hm is None     # the step is ours: for the body's size, refined if too coarse
     if own_step and not args.quiet and s.hm < METHOD_STEP:
         print(f"  step {s.hm * 1e3:g} ms for a body this size (20 ms from a 0.4 m length scale up; --hm, or hm in "

@@ -220,3 +220,28 @@ def test_the_version_is_the_installed_one(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0 and capsys.readouterr().out.strip() == f"gaitforge {version('gaitforge')}"
+
+
+def test_plan_with_servos_names_the_joints_the_map_leaves_out(tmp_path):
+    """A joint the plan moves with no servo and not in 'ignore' is named (it is planned at its URDF torque
+    and play would refuse it); one listed in 'ignore' is not."""
+    import re
+
+    from gaitforge.cmd_plan import unmapped_joints_note
+    from hw_export.servomap import load_servo_map
+    from urdf_io import load_character
+    from urdf_io.character import characters_dir
+
+    m = load_character("servo_quad")
+    src = characters_dir() / "servo_quad" / "servos.toml"
+    full = load_servo_map(src)
+    assert unmapped_joints_note(m, full, "sagittal") is None
+    gone = full.servos[0].joint
+    text = src.read_text()
+    cut = re.sub(rf"\[servos\.{gone}\][^\[]*", "", text)
+    assert cut != text
+    (tmp_path / "servos.toml").write_text(cut)
+    note = unmapped_joints_note(m, load_servo_map(tmp_path / "servos.toml"), "sagittal")
+    assert note is not None and f"no servo for {gone} (" in note and "ignore" in note
+    (tmp_path / "servos.toml").write_text(f'ignore = ["{gone}"]\n' + cut)
+    assert unmapped_joints_note(m, load_servo_map(tmp_path / "servos.toml"), "sagittal") is None
