@@ -393,9 +393,14 @@ def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Traje
          f"{'loaded' if dyn.from_cache else 'built'} in {t_dyn * 1e3:.0f} ms", quiet)
     _log(f"  contact rules: {contact_rules_text(s)}", quiet)
     t0 = time.perf_counter()
-    fine = build_nlp(m, dyn, s)
+    # a plan from its own coarse stage builds that stage's NLP first and the fine one after its solve: the
+    # first iterate then waits for one NLP, not two (the Giraffe's 0.63 s to its first iterate; issue 13)
+    cs = _coarse_settings(s) if (warm_start is None and not sagittal_seed_applies(s)
+                                 and not edge_seed_applies(s)) else None
+    coarse = build_nlp(m, dyn, cs) if cs is not None else None
+    fine = build_nlp(m, dyn, s) if coarse is None else None
     t_nlp = time.perf_counter() - t0
-    precheck(m, dyn, s, fine)
+    precheck(m, dyn, s, fine if fine is not None else coarse)   # what it reads does not depend on the nodes
     if out is not None:        # only once the task is possible: a refused plan leaves no empty folder
         out.mkdir(parents=True, exist_ok=True)
     logdir = out if out is not None else Path(tempfile.mkdtemp(prefix="gaitforge-"))
@@ -432,9 +437,9 @@ def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Traje
             x0 = fine.vars.pack(vals)
             mu_init = 1e-4
         else:
-            cs = _coarse_settings(s)
-            if cs is not None:
+            if coarse is None and (cs := _coarse_settings(s)) is not None:   # a seed that failed: from scratch
                 coarse = build_nlp(m, dyn, cs)
+            if coarse is not None:
                 x0c = coarse.vars.pack(_guess(coarse, m))
                 _log(f"  coarse stage: {cs.nodes} nodes of {cs.hm:.3g} s, {coarse.vars.n} variables, "
                      f"{coarse.ng} constraints", quiet)
@@ -449,6 +454,10 @@ def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Traje
                     traj = trajectory_from_values(m, coarse, vals_c, s.task)
                     return _finish(m, s, coarse, dyn, traj, vals_c, stages, out, oc.status, False, True,
                                    t_dyn, t_nlp, t_all, _seed_only)
+                if fine is None:
+                    t0 = time.perf_counter()
+                    fine = build_nlp(m, dyn, s)
+                    t_nlp += time.perf_counter() - t0
                 vals = settle_contacts(resample(coarse.vars.unpack(oc.x), s.nodes), fine)
                 mu_init = 1e-4
             else:
