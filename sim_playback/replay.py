@@ -474,6 +474,23 @@ def press_loaded_contacts(mujoco, model, data, mm: _Model, traj: Trajectory, loa
     mujoco.mj_forward(model, data)
 
 
+UNSTABLE_TEXT = ("the simulation went unstable (MuJoCo found huge accelerations and reset the state; a smaller "
+                 "--dt may hold, or the controller's torques are not physical)")
+
+
+def _bad_acc_count(mujoco, data) -> int:
+    """How many times MuJoCo has warned of a bad acceleration in ``data`` (it then resets the state)."""
+    return int(data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number)
+
+
+def _reset_by_mujoco(mujoco, data, before: int) -> bool:
+    """Whether the last step made MuJoCo reset the simulation: on NaN, Inf or huge accelerations it
+    zeroes the state and the clock (mj_resetData) and warns, so qpos stays finite and time restarts at
+    0; a replay that went on would record the start pose again (Solo12 at 1000 N m: base errors sampled
+    at 'times' 0.00-0.03 s)."""
+    return _bad_acc_count(mujoco, data) > before
+
+
 def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
            length: float | None = None, gains: Gains | None = None) -> ReplayReport:
     """Simulate ``traj`` in MuJoCo for its duration under ``settings`` (control, model error), with the
@@ -542,13 +559,19 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
 
     record()
     ground = mm.ground_ids or frozenset((mm.floor_id,))
+    bad0 = _bad_acc_count(mujoco, data)
     for step in range(n_steps):
         ctl.apply(data)
         pushing = push_t0 <= data.time < push_t1
         data.xfrc_applied[root_id, :3] = push_f if pushing else 0.0
         if pushing:
             impulse += push_f * settings.dt
+        t_before = float(data.time)
         mujoco.mj_step(model, data)
+        if _reset_by_mujoco(mujoco, data, bad0):   # it zeroed the state and the clock: nothing after is a replay
+            if fell_at is None:
+                fell_at, fell_reason = t_before, UNSTABLE_TEXT
+            break
         for i in range(data.ncon):
             con = data.contact[i]
             other = con.geom2 if con.geom1 in ground else con.geom1 if con.geom2 in ground else -1
@@ -672,13 +695,18 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         mujoco.mj_forward(model, data)
         press_loaded_contacts(mujoco, model, data, mm, traj, loaded[k], settings.start_press)
         e_joint = 0.0
+        bad0 = _bad_acc_count(mujoco, data)
+        unstable = False
         for _ in range(n):
             ctl.apply(data)
             mujoco.mj_step(model, data)
+            if _reset_by_mujoco(mujoco, data, bad0):
+                unstable = True
+                break
             _, qr, _ = _reference(traj, data.time)
             if len(ctl.jcols):
                 e_joint = max(e_joint, float(np.abs(data.qpos[ctl.jq_adr] - qr[ctl.jcols]).max()))
-        if not np.all(np.isfinite(data.qpos)):
+        if unstable or not np.all(np.isfinite(data.qpos)):
             rows.append((t0, np.inf, np.inf, np.inf, 0.0))
             continue
         pb = np.array([np.interp(data.time, traj.t, traj.base_pos[:, i]) for i in range(3)])
