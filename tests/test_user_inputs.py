@@ -245,3 +245,24 @@ def test_plan_with_servos_names_the_joints_the_map_leaves_out(tmp_path):
     assert note is not None and f"no servo for {gone} (" in note and "ignore" in note
     (tmp_path / "servos.toml").write_text(f'ignore = ["{gone}"]\n' + cut)
     assert unmapped_joints_note(m, load_servo_map(tmp_path / "servos.toml"), "sagittal") is None
+
+
+def test_placeholder_limits_are_said_and_a_character_file_silences_them(tmp_path):
+    """Solo12's and Bolt's URDFs give every joint 1000 N m and +-10 rad: read as real, the plan swings legs
+    through full turns and the feedback law is sized for 1000 N m on a 2.5 kg robot. Said in one line each;
+    the same values set in a character file are the user's and are not."""
+    def bot(limit: str, extra: str = "", name: str = "bot"):
+        urdf = write(tmp_path, robot(link("base", mass="1.0"), link("leg", mass="0.5"),
+                                     joint("hip", "base", "leg", xyz="0 0 -0.1", limit=limit)), name=f"{name}.urdf")
+        p = tmp_path / f"{name}.toml"
+        p.write_text(f'urdf = "{urdf.name}"\n[[contacts]]\nlink = "leg"\npoint = [0, 0, -0.3]\n{extra}', encoding="utf-8")
+        return load_character(p).warnings
+
+    wild = '<limit lower="-10" upper="10" effort="1000" velocity="20"/>'
+    text = " ".join(bot(wild))
+    assert "joint 'hip': effort 1e+03 N m" in text and "a placeholder?" in text
+    assert "joint 'hip': a range of more than a turn ([-10, 10] rad)" in text
+    assert not any("placeholder" in w for w in bot(wild, "[joints.hip]\neffort = 1000.0\nlower = -10.0\nupper = 10.0\n",
+                                                   name="mine"))
+    real = '<limit lower="-3.14159" upper="3.14159" effort="2" velocity="20"/>'
+    assert not any("placeholder" in w for w in bot(real, name="real"))

@@ -13,6 +13,10 @@ from urdf_io.urdf_reader import RawInertial, RawJoint, RawRobot
 
 KNEE_RANGE = 2.6          # rad, one-sided range of a knee or elbow where the URDF gives none
 DEFAULT_TORQUE_SCALE = {"knee": 1.0, "elbow": 1.0, "plain": 0.6}
+# a URDF effort this many times the body's weight times the joint's lever to its contacts reads as a
+# placeholder (Solo12's and Bolt's 1000 N m on 2.5 and 1.3 kg robots: 128x and 185x; real robots and the
+# bundled characters 0.01-1.6x): said, since plans and their feedback laws take it at its word
+PLACEHOLDER_EFFORT = 20.0
 
 
 @dataclass(frozen=True)
@@ -196,6 +200,8 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
     body_by_name = {b.name: b for b in bodies}
 
     joints = []
+    big_effort: list[tuple[str, float, float]] = []     # (joint, N m, x body weight x lever)
+    wide: list[tuple[str, float, float]] = []           # (joint, lower, upper) over a full turn
     for j, pb, To in moving:
         ov = overrides.get(j.name, JointOverride())
         below = subtree(j.child)
@@ -230,12 +236,18 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
             # one convention for both: a rotation with a finite range is revolute, an unlimited one continuous
             jtype = "continuous" if math.isinf(lower) and math.isinf(upper) else "revolute"
         effort = ov.effort if ov.effort is not None else j.effort
+        origin_w = world[j.child][:3, 3]
+        pts = [_compose(world[c.body], c.point) for c in contact_objs if c.body in below]
+        if not pts:
+            pts = [_compose(world[b], body_by_name[b].com) for b in below]
+        lever = max(float(np.linalg.norm(p - origin_w)) for p in pts)
+        if (ov.effort is None and effort and j.type != "prismatic" and lever >= 0.01
+                and effort > PLACEHOLDER_EFFORT * total_mass * 9.81 * max(lever, 1e-3)):
+            big_effort.append((j.name, effort, effort / (total_mass * 9.81 * max(lever, 1e-3))))
+        if (ov.lower is None and ov.upper is None and jtype == "revolute" and math.isfinite(lower)
+                and math.isfinite(upper) and upper - lower > 2 * math.pi + 1e-2):
+            wide.append((j.name, lower, upper))
         if effort is None or effort == 0:
-            origin_w = world[j.child][:3, 3]
-            pts = [_compose(world[c.body], c.point) for c in contact_objs if c.body in below]
-            if not pts:
-                pts = [_compose(world[b], body_by_name[b].com) for b in below]
-            lever = max(float(np.linalg.norm(p - origin_w)) for p in pts)
             effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * max(lever, 1e-3)
             if j.type == "prismatic":
                 effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * 2
@@ -255,6 +267,17 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
                             velocity=float(velocity), effort=float(effort), damping=float(damping),
                             kind=ov.kind))
 
+    if big_effort:
+        lo = min(r for _, _, r in big_effort)
+        warnings.append(f"{_listed([n for n, _, _ in big_effort])}: effort {_span([e for _, e, _ in big_effort])} N m, "
+                        f"{lo:.0f}x or more the body's weight times the lever to its contacts: a placeholder? plans "
+                        "and their feedback laws use it as a real limit (give the real one: [joints.NAME] effort = "
+                        "... in a character file)")
+    if wide:
+        warnings.append(f"{_listed([n for n, _, _ in wide])}: a range of more than a turn "
+                        f"([{wide[0][1]:g}, {wide[0][2]:g}] rad{' and others' if len({(a, b) for _, a, b in wide}) > 1 else ''}): a placeholder? "
+                        "a plan may swing a limb through the body or the ground between its ends (give the real "
+                        "stops: [joints.NAME] lower = ..., upper = ...)")
     init = dict(initial_joints or {})
     names = {j.name for j in joints}
     for k in init:
@@ -269,6 +292,17 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
                       contacts=tuple(contact_objs), initial_joints=tuple(sorted(init.items())),
                       initial_base_height=initial_base_height, initial_base_pitch=float(initial_base_pitch),
                       planning=planning, source=source, warnings=tuple(warnings))
+
+
+def _listed(names: list[str], most: int = 4) -> str:
+    """'joint 'a'' or 'joints 'a', 'b', ... (12)'."""
+    shown = ", ".join(f"'{n}'" for n in names[:most]) + (", ..." if len(names) > most else "")
+    return f"joint {shown}" if len(names) == 1 else f"joints {shown} ({len(names)})"
+
+
+def _span(values: list[float]) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:.3g}" if math.isclose(lo, hi, rel_tol=1e-9) else f"{lo:.3g}-{hi:.3g}"
 
 
 def _inertia_element(raw: RawRobot, body: str, links: list[str]) -> str:
