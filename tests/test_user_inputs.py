@@ -260,7 +260,7 @@ def test_placeholder_limits_are_said_and_a_character_file_silences_them(tmp_path
 
     wild = '<limit lower="-10" upper="10" effort="1000" velocity="20"/>'
     text = " ".join(bot(wild))
-    assert "joint 'hip': effort 1e+03 N m" in text and "a placeholder?" in text
+    assert "joint 'hip': effort 1000 N m" in text and "a placeholder?" in text
     assert "joint 'hip': a range of more than a turn ([-10, 10] rad)" in text
     assert not any("placeholder" in w for w in bot(wild, "[joints.hip]\neffort = 1000.0\nlower = -10.0\nupper = 10.0\n",
                                                    name="mine"))

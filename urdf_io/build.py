@@ -302,7 +302,7 @@ def _listed(names: list[str], most: int = 4) -> str:
 
 def _span(values: list[float]) -> str:
     lo, hi = min(values), max(values)
-    return f"{lo:.3g}" if math.isclose(lo, hi, rel_tol=1e-9) else f"{lo:.3g}-{hi:.3g}"
+    return f"{lo:.4g}" if math.isclose(lo, hi, rel_tol=1e-9) else f"{lo:.4g}-{hi:.4g}"
 
 
 def _inertia_element(raw: RawRobot, body: str, links: list[str]) -> str:
