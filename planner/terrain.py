@@ -212,10 +212,11 @@ class Terrain:
                 bad(f"steps {self.steps!r} must be an integer from 1 to 200")
         if self.kind == "heightmap":
             H = np.array(self.heights, dtype=float)
+            if H.ndim == 2 and not np.all(np.isfinite(H)):     # the worse fault first: a grid of any size
+                r, c = (int(i) for i in np.argwhere(~np.isfinite(H))[0])
+                bad(f"the grid {self.source or ''} holds a non-finite height ({H[r, c]:g} at row {r + 1}, column {c + 1})")
             if H.ndim != 2 or H.shape[0] < 4 or H.shape[1] < 4:
                 bad(f"the grid {self.source or ''} must be at least 4 x 4 cells, not {H.shape}")
-            if not np.all(np.isfinite(H)):
-                bad(f"the grid {self.source or ''} holds a non-finite height")
             if not (math.isfinite(self.cell) and self.cell > 0):
                 bad(f"cell {self.cell!r} must be a positive number of metres per cell")
         return self

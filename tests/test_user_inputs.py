@@ -160,6 +160,12 @@ def test_a_ragged_height_map_names_its_row(tmp_path):
         read_height_grid(p)
     p.write_text("\ufeff# heights, m\n0,0.01  # first row\n0.02,0.03\n")
     assert read_height_grid(p).tolist() == [[0.0, 0.01], [0.02, 0.03]]
+    # a NaN is named where it is, before the grid's size (a 3 x 3 grid with a hole said only "4 x 4")
+    from planner.terrain import parse_terrain
+
+    p.write_text("0,0,0\n0,nan,0\n0,0,0\n")
+    with pytest.raises(TerrainError, match="non-finite height \\(nan at row 2, column 2\\)"):
+        parse_terrain(f"heightmap:{p},0.1")
 
 
 def test_play_mock_with_a_port_is_refused(tmp_path, capsys):
