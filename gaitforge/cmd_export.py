@@ -72,10 +72,11 @@ def run_export(args) -> int:
         meta["animation"] = f"{name} {traj.task}"
         path = write_gltf(pose, out, meta, name=name)
     moved = float(pose.world_pos[-1, 0, 0] - pose.world_pos[0, 0, 0])
+    span = "" if pose.cycle else f" for the plan's {traj.t[-1]:.3f} s"
     loop = (f", {pose.loops} loop{'s' if pose.loops > 1 else ''} of the cycle (seamless; its {traj.t[-1]:.3f} s "
             f"period is a whole number of frames)") if pose.cycle else ""
     print(f"wrote {path}: {len(pose.names)} bones, {pose.n_frames} frames at {1 / pose.frame_time:.3f} fps "
-          f"({pose.duration:.3f} s){loop}; the base moves {moved:.3f} m"
+          f"({pose.duration:.3f} s of animation{span}){loop}; the base moves {moved:.3f} m"
           + ("" if meta["converged"] is not False else "; note: the plan did NOT converge"))
     if pose.cycle and pose.loop_gap > 1e-4:
         print(f"note: the cycle does not close: its last node is {pose.loop_gap:.3g} (rad or m) from its first, "

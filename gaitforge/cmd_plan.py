@@ -364,17 +364,19 @@ def apply_servo_limits(m, servo_map, supply_voltage_v: float | None = None):
 
 
 def unmapped_joints_note(m, servo_map, mode: str) -> str | None:
-    """A sentence naming the joints this plan moves that the servo map neither drives nor ignores (they
-    are planned at their URDF limits, and `gaitforge play` refuses a schedule with them); None if none."""
+    """A sentence naming the joints of the schedule (every joint: in the plane, the held ones too) that the
+    servo map neither drives nor ignores: those it moves are planned at the model's torque limit, and
+    `gaitforge play` refuses a schedule with any of them; None if none."""
     from planner.dynamics import layout
 
     mapped = {s.joint for s in servo_map.servos} | set(servo_map.ignore)
-    free = [j for j in layout(m, mode).joint_names if j not in mapped]
+    moving = set(layout(m, mode).joint_names)
+    free = [j for j in m.joints if j.name not in mapped]
     if not free:
         return None
-    lim = {j.name: j.effort for j in m.joints}
-    return (f"{servo_map.source}: no servo for {', '.join(f'{j} ({lim[j]:g} N m)' for j in free)}: planned at "
-            "the URDF's torque limit; `gaitforge play` refuses a joint neither mapped nor in the map's 'ignore'")
+    what = ", ".join(f"{j.name} ({j.effort:g} N m)" if j.name in moving else f"{j.name} (held)" for j in free)
+    return (f"{servo_map.source}: no servo for {what}: planned at the model's torque limit; `gaitforge play` "
+            "refuses a joint neither mapped nor in the map's 'ignore'")
 
 
 def servo_torque_speed(servo_map) -> tuple[tuple[str, float], ...]:

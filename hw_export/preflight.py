@@ -279,10 +279,13 @@ def check_bus(bus, plan: PlaybackPlan) -> None:
                                      frame=k, servo_id=s.id)
         if plan.mode == "current" and plan.start_ticks is not None:
             # current mode streams torques from where the robot stands: there is no ramp to frame 0
+            # (multi-turn counts unfolded, as a host feedback law reads them: a turn away is 2 pi of error)
             present = bus.read(s.id, 132, 4, signed=True)
-            off = s.direction * ((present - int(plan.start_ticks[i]) + 2048) % 4096 - 2048) * 2 * math.pi / 4096  # joint rad
+            off = s.direction * (present - int(plan.start_ticks[i])) * 2 * math.pi / 4096   # joint rad
             if abs(off) > CURRENT_START_TOL_RAD:
-                raise PreflightError(f"{_where(s)}: it stands {off:+.3f} rad from frame 0's position and mode "
+                turns = (" (whole turns away: the servo counts turns since it was powered; reboot it to reset the "
+                         "count)" if abs(off) > math.pi else "")
+                raise PreflightError(f"{_where(s)}: it stands {off:+.3f} rad from frame 0's position{turns} and mode "
                                      f"\"current\" has no ramp to it (it streams torques): pose the robot within "
                                      f"{CURRENT_START_TOL_RAD:g} rad of the first frame, or play in "
                                      "\"current_position\", which ramps; before frame 0", joint=s.joint,

@@ -478,17 +478,22 @@ UNSTABLE_TEXT = ("the simulation went unstable (MuJoCo found huge accelerations 
                  "--dt may hold, or the controller's torques are not physical)")
 
 
-def _bad_acc_count(mujoco, data) -> int:
-    """How many times MuJoCo has warned of a bad acceleration in ``data`` (it then resets the state)."""
-    return int(data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)].number)
+_RESET_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
 
 
-def _reset_by_mujoco(mujoco, data, before: int) -> bool:
-    """Whether the last step made MuJoCo reset the simulation: on NaN, Inf or huge accelerations it
-    zeroes the state and the clock (mj_resetData) and warns, so qpos stays finite and time restarts at
-    0; a replay that went on would record the start pose again (Solo12 at 1000 N m: base errors sampled
-    at 'times' 0.00-0.03 s)."""
-    return _bad_acc_count(mujoco, data) > before
+def _warnings(mujoco, data) -> int:
+    """MuJoCo's count of the warnings on which it resets the simulation."""
+    return sum(int(data.warning[int(getattr(mujoco.mjtWarning, w))].number) for w in _RESET_WARNINGS)
+
+
+def _reset_by_mujoco(mujoco, data, t_before: float, warned_before: int, dt: float) -> bool:
+    """Whether the last step (from time ``t_before``, of ``dt`` s, with ``warned_before`` = _warnings
+    before it) made MuJoCo reset the simulation: on NaN, Inf or huge positions, velocities or
+    accelerations it zeroes the state and the clock (mj_resetData) and warns, so qpos stays finite and
+    time restarts at 0; a replay that went on would record the start pose again (Solo12 at 1000 N m: base
+    errors sampled at 'times' 0.00-0.03 s). A reset clears the counters before it counts itself, so a
+    second one shows only in the clock, and one in the first step only in the counters."""
+    return _warnings(mujoco, data) > warned_before or float(data.time) < t_before + 0.5 * dt
 
 
 def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
@@ -559,16 +564,15 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
 
     record()
     ground = mm.ground_ids or frozenset((mm.floor_id,))
-    bad0 = _bad_acc_count(mujoco, data)
     for step in range(n_steps):
         ctl.apply(data)
         pushing = push_t0 <= data.time < push_t1
         data.xfrc_applied[root_id, :3] = push_f if pushing else 0.0
         if pushing:
             impulse += push_f * settings.dt
-        t_before = float(data.time)
+        t_before, warned = float(data.time), _warnings(mujoco, data)
         mujoco.mj_step(model, data)
-        if _reset_by_mujoco(mujoco, data, bad0):   # it zeroed the state and the clock: nothing after is a replay
+        if _reset_by_mujoco(mujoco, data, t_before, warned, settings.dt):   # state and clock zeroed: no more replay
             if fell_at is None:
                 fell_at, fell_reason = t_before, UNSTABLE_TEXT
             break
@@ -695,12 +699,12 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         mujoco.mj_forward(model, data)
         press_loaded_contacts(mujoco, model, data, mm, traj, loaded[k], settings.start_press)
         e_joint = 0.0
-        bad0 = _bad_acc_count(mujoco, data)
         unstable = False
         for _ in range(n):
             ctl.apply(data)
+            t_before, warned = float(data.time), _warnings(mujoco, data)
             mujoco.mj_step(model, data)
-            if _reset_by_mujoco(mujoco, data, bad0):
+            if _reset_by_mujoco(mujoco, data, t_before, warned, settings.dt):
                 unstable = True
                 break
             _, qr, _ = _reference(traj, data.time)

@@ -8,7 +8,7 @@ exactly a body frame origin of a pose the plan passes through.
 
 Frame times:
 
-- a reach: frame f at f / fps, up to the plan's duration (as :func:`sim_playback.animate.frame_times`);
+- a reach: frame f at f / fps, the last at or just after the plan's end, holding its final pose;
 - a cycle (``task == "cycle"``; the planner makes the last node equal the first moved forward, or
   turned and moved along an arc for a turning cycle):
   ``n = round(T fps)`` frames per period T, so the frame time is T / n (within half a frame per
@@ -30,7 +30,7 @@ import numpy as np
 from planner.dynamics import GRAVITY, Dynamics
 from planner.loads import normal_forces
 from planner.trajectory import Trajectory
-from sim_playback.animate import frame_times, infer_contact_body
+from sim_playback.animate import infer_contact_body
 from sim_playback.errors import ExportError, OutputFormatError
 
 # plan world (x fwd, y left, z up) -> Y-up file axes (x, z, -y); a proper rotation (det +1)

@@ -295,14 +295,18 @@ def test_current_mode_sends_torque_only(fast_sdk, tmp_path):
 
 @pytest.mark.timeout(30)
 def test_current_mode_refuses_a_robot_that_stands_away_from_frame_0(fast_sdk, tmp_path):
-    """Current mode streams torques with no ramp: a joint 0.3 rad from frame 0 (one turn away counts as
-    there: multi-turn counts) is refused in pre-flight, naming it, with torque never enabled."""
+    """Current mode streams torques with no ramp: a joint 0.3 rad from frame 0, or a whole turn (a
+    multi-turn count a host feedback law would read as 2 pi of error), is refused in pre-flight, naming
+    it, with torque never enabled."""
     j = J12[:2]
     sched = sine_schedule(j, rate=100, duration=0.3)
     smap = servo_map(j, mode="current", at_end="hold")
     first = expected_ticks(sched, smap)
     with MockBus.from_servo_map(smap) as mb:
         mb.set_position(1, first[1][0] + 4096)
+        with pytest.raises(PreflightError, match=r"j01.*: it stands \+6\.28\d* rad from frame 0's position \(whole turns"):
+            play(sched, smap, port=mb.path, log_path=tmp_path / "c.csv")
+        mb.set_position(1, first[1][0])
         mb.set_position(2, first[2][0] + round(0.3 * 4096 / (2 * np.pi)))
         with pytest.raises(PreflightError, match=r"j02.*: it stands -0\.3\d* rad from frame 0.*current_position") as e:
             play(sched, smap, port=mb.path, log_path=tmp_path / "c.csv")

@@ -327,3 +327,20 @@ def test_play_sim_exits_5_when_the_robot_falls(fast_sdk, tmp_path, capsys):
     assert rc == exitcodes.VERIFY_FAILED, err
     assert "played 151/151 frames" in out and "simulated robot fell" in err
     assert json.loads(log.with_suffix(".sim.json").read_text())["fell"] is True
+
+
+def test_the_simulated_robot_keeps_its_clock_through_mujocos_resets():
+    """Absurd torques make MuJoCo reset the state and clock, again and again (a reset clears its warning
+    counters, so only the clock tells): the plant's time keeps going forward and the robot is marked
+    fallen at the first reset."""
+    from sim_playback.servo_sim import ServoPlant
+    from urdf_io import load_character
+
+    plant = ServoPlant.standing(load_character("servo_quad"))
+    n = len(plant.joint_names)
+    times = []
+    for k in range(60):
+        plant.step(np.full(n, 1e12 if k in (10, 30, 50) else 0.0))
+        times.append(plant.time)
+    assert np.all(np.diff(times) > 0)
+    assert plant.fell_at is not None and plant.fell_at < times[11] and "went unstable" in plant.fell_reason

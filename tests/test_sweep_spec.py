@@ -157,6 +157,7 @@ def test_results_of_another_sweep_are_refused_and_kept(tmp_path, capsys):
 
 def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     dask = pytest.importorskip("dask")
+    pytest.importorskip("distributed")   # its defaults loaded first: config.set's exit would drop them all
     with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
         rc = cli.main(["sweep", str(write(tmp_path, GRID)), "--out", str(tmp_path / "o"), "--scheduler",
                        "tcp://127.0.0.1:9"])
@@ -189,22 +190,24 @@ def test_store_drops_a_row_cut_short_and_keeps_finished_ones(tmp_path):
 
 def test_store_plans_again_a_row_whose_verification_did_not_run_and_sets_aside_another_specs_rows(tmp_path):
     """A row whose replay could not run (a worker without MuJoCo) is not finished: it is not in done_keys
-    and its new row replaces it. Rows of designs the spec no longer has move to results-earlier.csv,
+    and its new row replaces it; one whose replay failed otherwise is finished. Rows of designs the spec no longer has move to results-earlier.csv,
     nothing lost."""
     from gaitforge.sweep.store import done_keys
 
     cols = ["mu"] + list(RESULT_COLUMNS)
     with ResultStore(tmp_path, cols) as st:
         st.add("k1", {"mu": 1.0, "converged": True, "plan_dir": "plans/k1", "design": "k1", "verified": False,
-                      "reason": "verify error: No module named 'mujoco'"}, [("report.json", b"{}")])
+                      "reason": "verify unavailable: replay needs MuJoCo: pip install 'gaitforge[sim]'"}, [("report.json", b"{}")])
         st.add("old", {"mu": 9.0, "converged": True, "plan_dir": "plans/old", "design": "old"}, [])
-        assert st.done_keys() == {"old"}
-    assert done_keys(tmp_path) == {"old"}
+        st.add("bad", {"mu": 3.0, "converged": True, "plan_dir": "plans/bad", "design": "bad", "verified": False,
+                       "reason": "verify error: ReplayModelError: no geometry"}, [])
+        assert st.done_keys() == {"old", "bad"}
+    assert done_keys(tmp_path) == {"old", "bad"}
     with ResultStore(tmp_path, cols) as st:
-        assert st.set_aside({"k1", "k2"}) == 1
+        assert st.set_aside({"k1", "k2", "bad"}) == 1
         st.add("k1", {"mu": 1.0, "converged": True, "plan_dir": "plans/k1", "design": "k1", "verified": True}, [])
         rows = st.rows()
-    assert [(r["design"], r["verified"]) for r in rows] == [("k1", "true")]
+    assert [(r["design"], r["verified"]) for r in rows] == [("bad", "false"), ("k1", "true")]
     with open(tmp_path / "results-earlier.csv", newline="") as f:
         earlier = list(csv.DictReader(f))
     assert [r["design"] for r in earlier] == ["old"] and earlier[0]["mu"] == "9.0"

@@ -65,7 +65,9 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
         s, _ = speed_limit_fit(m, s, nodes_given="nodes" in plan, froude_given="max_froude" in spec.plan)
         return s
     except ImpossibleTaskError as e:
-        raise SweepSpecError(f"{spec.path}: plan: {e}; give [plan] nodes or max_froude = 0") from None
+        why = str(e).split(": plan a shorter")[0]        # the command line's way out, said for a spec
+        raise SweepSpecError(f"{spec.path}: plan: {why}: plan a shorter distance, or give [plan] nodes, or "
+                             "max_froude = 0 for no speed limit") from None
     except PlannerInputError as e:
         raise SweepSpecError(f"{spec.path}: plan: {e}") from None
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from gaitforge.sweep.design import Design, base_settings, check_targets, designs
 from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.spec import RESULT_COLUMNS, SweepSpec, load_spec
-from gaitforge.sweep.store import ResultStore, check_header, done_keys, parse_row, write_parquet
+from gaitforge.sweep.store import ResultStore, check_header, done_keys, finished, parse_row, write_parquet
 from gaitforge.sweep.task import DesignResult, DesignTask
 from planner.settings import PlanSettings
 from urdf_io import load_character
@@ -105,7 +105,7 @@ def run_sweep(p: Prepared, out: str | Path, *, scheduler: str | None = None, wor
             echo(f"  {moved} row{'s' if moved != 1 else ''} of {out / 'results.csv'} {'are' if moved != 1 else 'is'} "
                  "of designs this spec no longer has (its [plan], varies or character changed): moved to "
                  f"{out / 'results-earlier.csv'}")
-        n_conv = sum(1 for r in typed_rows(p, store) if r["converged"])
+        n_conv = sum(1 for r in typed_rows(p, store) if r["converged"] and finished(r))   # a row planned again counts once
         if todo:
             from distributed import as_completed
             from tqdm import tqdm

@@ -4,10 +4,11 @@ folder) and DIR/results.parquet (a typed copy of the CSV when pyarrow is install
 A row is appended only after its plan folder is complete (written under a temporary name, then
 renamed), and each row is flushed to disk on its own: a sweep killed at any moment keeps every row
 it wrote, and a row in the CSV always has its folder. A line cut short by a kill is dropped when the
-file is opened again (that design is planned again). A row whose verification could not run (``reason``
-"verify error: ...", e.g. a worker without MuJoCo) is not a finished design: a re-run plans it again
-and its new row replaces the old one. Rows of designs the spec no longer has (its [plan], varies or
-character changed) move to DIR/results-earlier.csv, so that results.csv holds this spec's designs.
+file is opened again (that design is planned again). A row whose verification could not run on its
+worker (``reason`` "verify unavailable: ...": no MuJoCo there) is not a finished design: a re-run plans
+it again and its new row replaces the old one. Rows of designs the spec no longer has (its [plan], the
+varies' values or the character changed) move to DIR/results-earlier.csv, so that results.csv holds this
+spec's designs.
 """
 from __future__ import annotations
 
@@ -64,10 +65,11 @@ def check_header(out: str | Path, columns: list[str]) -> None:
                                 f"this spec writes {', '.join(columns)}: use another --out")
 
 
-RETRY_REASON = "verify error:"   # a row whose replay could not run: planned again on a re-run
+RETRY_REASON = "verify unavailable:"   # a row verified on a worker without MuJoCo: planned again on a re-run
 
 
-def _finished(r: dict) -> bool:
+def finished(r: dict) -> bool:
+    """Whether a results row is a finished design (not one to plan again)."""
     return not (r.get("reason") or "").startswith(RETRY_REASON)
 
 
@@ -78,7 +80,7 @@ def done_keys(out: str | Path) -> set[str]:
     if not path.is_file():
         return set()
     with open(path, newline="", encoding="utf-8") as f:
-        return {r.get("design") for r in csv.DictReader(f) if None not in r.values() and _finished(r)} - {None}
+        return {r.get("design") for r in csv.DictReader(f) if None not in r.values() and finished(r)} - {None}
 
 
 class ResultStore:
@@ -137,7 +139,7 @@ class ResultStore:
             return [r for r in csv.DictReader(f) if None not in r.values() and None not in r]
 
     def done_keys(self) -> set[str]:
-        return {r["design"] for r in self.rows() if _finished(r)}
+        return {r["design"] for r in self.rows() if finished(r)}
 
     def set_aside(self, keep: set[str]) -> int:
         """Move every row whose design is not in ``keep`` to DIR/results-earlier.csv (appended; its

@@ -18,7 +18,9 @@ import numpy as np
 from gaitforge.plan_character import CHARACTER_DIR   # in a plan folder: the design as URDF + character file
 from gaitforge.sweep.design import build_variant, design_key
 from gaitforge.sweep.spec import Vary
+from gaitforge.sweep.store import RETRY_REASON
 from planner.settings import PlanSettings
+from sim_playback.errors import PhysicsEngineMissing
 from urdf_io.morphology import Morphology
 
 
@@ -123,6 +125,8 @@ def run_design(task: DesignTask, worker: str | None = None) -> DesignResult:
             elif task.verify:
                 try:
                     row.update(_verify(m, folder))
+                except (ImportError, PhysicsEngineMissing) as e:   # no MuJoCo on this worker: a re-run plans it again
+                    row.update(verified=False, reason=f"{RETRY_REASON} {_one_line(e)}")
                 except Exception as e:  # a replay that cannot run is a failed verification, said so
                     row.update(verified=False, reason=f"verify error: {_one_line(e)}")
         except PlannerInputError as e:
