@@ -525,7 +525,13 @@ def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Traje
                 if not oc.success:
                     break
                 level = min(level, _eps(fine, x))
-        if s.energy_stage and success and not interrupted:
+        if s.energy_stage and success and not interrupted and _eps(fine, x) > TOLERANCES["max_complementarity"]:
+            # the stage holds eps at most where it is and has no reason to lower it: the plan stays over
+            # tolerance, and the stage would spend up to its 400 iterations on a plan that cannot converge
+            # (creature21's 8 m ended its cap stage at eps 0.13, bench/NOTES.md, twenty-first session)
+            _log(f"  energy stage: skipped (eps {_eps(fine, x):.2e} is over the complementarity tolerance, which "
+                 "the stage would not bring down)", quiet)
+        elif s.energy_stage and success and not interrupted:
             vals1 = fine.vars.unpack(x)
             traj1 = trajectory_from_values(m, fine, vals1, s.task)
             stage1_energy = effort_energy(traj1)
