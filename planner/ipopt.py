@@ -235,12 +235,15 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
 
 class StopOnSignal:
     """Context manager: SIGINT (Ctrl-C) and SIGTERM (``timeout``, a batch scheduler) set an event,
-    checked at each IPOPT iteration, instead of raising: the solve stops and its iterate is saved."""
+    checked at each IPOPT iteration, instead of raising: the solve stops and its iterate is saved.
+    ``event``: an outer one's, so that a signal during the set-up before a solve stops that solve at
+    its first iterate (a KeyboardInterrupt raised there can be lost: CasADi's conversion of a numpy
+    argument, DM_from_array, swallows an exception raised inside it, and the plan ran on)."""
 
     SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
-    def __init__(self):
-        self.event = threading.Event()
+    def __init__(self, event: threading.Event | None = None):
+        self.event = event if event is not None else threading.Event()
 
     def __enter__(self):
         self._old = {}

@@ -383,6 +383,12 @@ def _write_report(out: Path, report: dict) -> None:
 def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Trajectory | None, quiet: bool,
           _seed_only: bool) -> PlanResult:
     s = s.validate()
+    with StopOnSignal() as stop:      # from the start: a signal while the NLPs are built stops the first solve
+        return _planned(m, s, out, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only, stop=stop)
+
+
+def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Trajectory | None, quiet: bool,
+             _seed_only: bool, stop) -> PlanResult:
     import tempfile
 
     t_all = time.monotonic()
@@ -428,7 +434,7 @@ def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Traje
             _log(f"  {on}", quiet)
         else:
             _log(f"  {name} stage: IPOPT did not succeed ({seed.status}); {fallback}", quiet)
-    with StopOnSignal() as stop:
+    with StopOnSignal(stop):   # the same event (a seed, a plan of its own, put back the handlers it found)
         if warm_start is not None:
             old = values_from_trajectory(warm_start, fine)
             h_new = resample(old, s.nodes)["h"]
