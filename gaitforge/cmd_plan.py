@@ -227,12 +227,16 @@ def fit_speed_limit(m, s: PlanSettings, args) -> PlanSettings:
     return s
 
 
-def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool) -> tuple[PlanSettings, str | None]:
+PLAN_WAY_OUT = "plan a shorter distance, or give --nodes, or --max-froude 0 for no speed limit"
+
+
+def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool,
+                    way_out: str = PLAN_WAY_OUT) -> tuple[PlanSettings, str | None]:
     """The reach's horizon and its speed limit, and a sentence saying what changed (None if nothing):
     without given nodes, the nodes grow until the limit's shortest horizon fits (ImpossibleTaskError past
     MAX_AUTO_NODES); with nodes too few for the character's default limit, the limit is dropped; with
     nodes too few for a given limit, the settings stay (the planner's precheck says what the limit needs).
-    Pure: ``gaitforge plan`` and a sweep's base settings fit the same way."""
+    ``way_out``: what the refusal tells the user to do. Pure: ``gaitforge plan`` and a sweep's base settings fit the same way."""
     need = reach_nodes(m, s)
     if need <= s.nodes:
         return s, None
@@ -244,8 +248,7 @@ def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool
             f"{s.max_froude:g}, {need} nodes): planned without it")
     if need > MAX_AUTO_NODES:
         raise ImpossibleTaskError(f"--distance {s.distance:g} m within Froude {s.max_froude:g} needs {need} nodes of "
-                                  f"{s.hm:g} s (at most {MAX_AUTO_NODES} are planned unasked): plan a shorter "
-                                  "distance, or give --nodes, or --max-froude 0 for no speed limit")
+                                  f"{s.hm:g} s (at most {MAX_AUTO_NODES} are planned unasked): {way_out}")
     return s.with_(nodes=need).validate(), (
         f"{s.nodes} -> {need} nodes: {s.distance:g} m within Froude {s.max_froude:g} takes longer than "
         f"{s.nodes} nodes of {s.hm:g} s")

@@ -148,11 +148,10 @@ def run_plot(args) -> int:
 def _replay_lines(rep, title: str) -> list[str]:
     s = rep.summary()
     soft, used = rep.settings.contact_timeconst, rep.settings.timeconst_used
-    ground = (f", contact time constant {used * 1e3:g} ms" if soft != type(rep.settings).contact_timeconst or used != soft
-              else "")
+    asked = soft != type(rep.settings).contact_timeconst
+    ground = f", contact time constant {used * 1e3:g} ms" if asked or used != soft else ""
     if used != soft:    # MuJoCo's solref safety rule: at least twice the physics step
-        asked = "asked" if soft != type(rep.settings).contact_timeconst else "the default"
-        ground += f" ({asked} {soft * 1e3:g} ms; MuJoCo's least at this step)"
+        ground += f" ({'asked' if asked else 'the default'} {soft * 1e3:g} ms; MuJoCo's least at this step)"
     return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}{ground}):",
             f"  distance            {rep.distance:8.3f} m of {rep.planned_distance:.3f} m planned "
             f"({100 * rep.distance_ratio:.1f}%)",

@@ -11,7 +11,7 @@ import numpy as np
 
 from gaitforge.sweep.errors import SweepSpecError
 from gaitforge.sweep.spec import SweepSpec, Vary
-from planner.errors import ImpossibleTaskError, PlannerInputError
+from planner.errors import PlannerInputError
 from planner.errors import TerrainError
 from planner.plan import body_band, body_grf, body_step
 from planner.settings import PlanSettings
@@ -62,12 +62,10 @@ def base_settings(spec: SweepSpec, m: Morphology) -> PlanSettings:
     try:
         s = s.with_(**plan).validate()
         # the speed limit, as gaitforge plan fits it
-        s, _ = speed_limit_fit(m, s, nodes_given="nodes" in plan, froude_given="max_froude" in spec.plan)
+        s, _ = speed_limit_fit(m, s, nodes_given="nodes" in plan, froude_given="max_froude" in spec.plan,
+                               way_out="plan a shorter distance, or give [plan] nodes, or max_froude = 0 for no "
+                                       "speed limit")
         return s
-    except ImpossibleTaskError as e:
-        why = str(e).split(": plan a shorter")[0]        # the command line's way out, said for a spec
-        raise SweepSpecError(f"{spec.path}: plan: {why}: plan a shorter distance, or give [plan] nodes, or "
-                             "max_froude = 0 for no speed limit") from None
     except PlannerInputError as e:
         raise SweepSpecError(f"{spec.path}: plan: {e}") from None
 

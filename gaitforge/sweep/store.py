@@ -101,6 +101,7 @@ class ResultStore:
             self._lock.close()
             raise SweepResultsError(f"{self.out}: another sweep is writing to this folder") from None
         self._open_csv()
+        self._unfinished = {r["design"] for r in self.rows() if not finished(r)}   # rows a run may replace
 
     def close(self) -> None:
         if not self._f.closed:
@@ -148,27 +149,24 @@ class ResultStore:
         gone = [r for r in rows if r["design"] not in keep]
         if gone:
             earlier = self.out / "results-earlier.csv"
-            new = not earlier.exists() or earlier.stat().st_size == 0
-            with open(earlier, "a", newline="", encoding="utf-8") as f:
-                w = csv.writer(f, lineterminator="\n")
-                if new:
-                    w.writerow(self.columns)
-                w.writerows([[r.get(c, "") for c in self.columns] for r in gone])
-                f.flush()
-                os.fsync(f.fileno())
+            self._write_rows(earlier, gone, "a", header=not earlier.exists() or earlier.stat().st_size == 0)
             self._rewrite([r for r in rows if r["design"] in keep])
         return len(gone)
+
+    def _write_rows(self, path: Path, rows: list[dict], mode: str, header: bool) -> None:
+        with open(path, mode, newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            if header:
+                w.writerow(self.columns)
+            w.writerows([[r.get(c, "") for c in self.columns] for r in rows])
+            f.flush()
+            os.fsync(f.fileno())
 
     def _rewrite(self, rows: list[dict]) -> None:
         """results.csv with just ``rows`` (written under a temporary name, then renamed)."""
         self._f.close()
         tmp = self.csv.with_name(self.csv.name + ".part")
-        with open(tmp, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f, lineterminator="\n")
-            w.writerow(self.columns)
-            w.writerows([[r.get(c, "") for c in self.columns] for r in rows])
-            f.flush()
-            os.fsync(f.fileno())
+        self._write_rows(tmp, rows, "w", header=True)
         tmp.replace(self.csv)
         self._f = open(self.csv, "a", newline="", encoding="utf-8")
 
@@ -186,9 +184,9 @@ class ResultStore:
         if final.exists():                     # an earlier run's folder whose row was never written
             shutil.rmtree(final)
         part.rename(final)
-        rows = self.rows()
-        if any(r["design"] == key for r in rows):   # a row planned again (its verification could not run)
-            self._rewrite([r for r in rows if r["design"] != key])
+        if key in self._unfinished:             # a row planned again (its verification could not run)
+            self._rewrite([r for r in self.rows() if r["design"] != key])
+            self._unfinished.discard(key)
         self._write_line([format_value(row.get(c)) for c in self.columns])
 
 
