@@ -211,12 +211,14 @@ def _resettled(nlp: NLP, **settings) -> NLP:
 
 
 def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, stop=None, deadline=None,
-                 quiet: bool = False, early: bool = True):
+                 quiet: bool = False, early: bool = True, accept=None):
     """Re-solve ``nlp`` from ``x`` with the relaxation eps bounded above by ``cap`` (body-weight
     metres), the objective unchanged, warm-started from ``x`` and its multipliers ``lam`` (lam_x,
     lam_g): every complementarity product is then held at the cap, and the solve only has to restore
     feasibility there. ``early``: stop at the first iterate with every row within
-    ``constr_viol_tol`` (as ``stop_at_tolerance`` does); at most CAP_MAX_ITER iterations."""
+    ``constr_viol_tol`` (as ``stop_at_tolerance`` does), or with ``accept`` (x -> bool) at the first
+    whose rows are near it and that ``accept`` passes (as the tighten stage does); at most CAP_MAX_ITER
+    iterations."""
     lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
     sl = nlp.vars.slice("eps")
     ubw[sl] = cap
@@ -225,7 +227,7 @@ def solve_capped(nlp: NLP, x: np.ndarray, lam, cap: float, *, log_path: Path, st
     x0[sl] = np.minimum(x0[sl], cap)
     capped = _resettled(nlp, max_iter=min(nlp.settings.max_iter, CAP_MAX_ITER))
     return solve(capped, x0, lbw=lbw, ubw=ubw, log_path=log_path, label="cap", mu_init=1e-6, stop=stop,
-                 deadline=deadline, quiet=quiet, eps_target=cap if early else None, lam=lam)
+                 deadline=deadline, quiet=quiet, eps_target=cap if early else None, lam=lam, accept=accept)
 
 
 def _guess(nlp: NLP, m: Morphology) -> dict:
@@ -519,8 +521,12 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
                 level = max(eps_cap, level / CAP_STEP)
                 eps1 = _eps(fine, x)
                 _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
+                # stopping at the first iterate that passes the report's check, as the tighten stage does
+                # (HyQ's 8 m cap stage held eps at 6.1e-5 to its 300-iteration limit, rows just over
+                # constr_viol_tol, and was not kept; bench/NOTES.md, twenty-first session)
                 oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
-                                  deadline=deadline, quiet=quiet, early=s.stop_at_tolerance)
+                                  deadline=deadline, quiet=quiet, early=s.stop_at_tolerance,
+                                  accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
                 stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
                 _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
                      f"{_eps(fine, oc.x):.2e}", quiet)
@@ -531,6 +537,8 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
                 if not oc.success:
                     break
                 level = min(level, _eps(fine, x))
+                if level <= TOLERANCES["max_complementarity"] and _passes_check(s, fine, dyn, m, x):
+                    break      # converged as the report defines it: a lower level would buy nothing
         if s.energy_stage and success and not interrupted and _eps(fine, x) > TOLERANCES["max_complementarity"]:
             # the stage holds eps at most where it is and has no reason to lower it: the plan stays over
             # tolerance, and the stage would spend up to its 400 iterations on a plan that cannot converge
@@ -564,6 +572,13 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
                      quiet)
             elif oe.success:
                 x = oe.x
+            elif not oe.halted and _kept_at_limit(s, fine, dyn, m, oe.x, traj1, stage1_energy):
+                # Go1's, A1's and Solo12's 8 m plans ran the stage to its limit with the effort still
+                # falling (bench/NOTES.md, twenty-first session): an iterate there that passes the check
+                # as the stage-1 result does, with less effort, is a better plan of the same standing
+                x = oe.x
+                status = f"{status} (energy stage: {oe.status}; its last iterate passes the check and is kept)"
+                _log("  energy stage: its last iterate passes the check with less effort; kept", quiet)
             else:
                 # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
                 # converges after 180 iterations, broke a residual at every limit from 10 to 170
@@ -649,6 +664,17 @@ def _passes_check(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray) ->
     constr_viol_tol (its 1e-7 is 10x inside the residuals' 1e-6)."""
     res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
     return all(res.within_tolerance().values())
+
+
+def _kept_at_limit(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, traj1: Trajectory,
+                   energy1: float) -> bool:
+    """Whether the energy stage's last iterate ``x``, where it stopped short of converging, replaces the
+    stage-1 result ``traj1``: when it passes the report's residual check, breaks no residual that
+    ``traj1`` meets, and takes less effort (``energy1``, N^2 m^2 s)."""
+    traj = trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task)
+    res = _residuals(s, nlp, dyn, traj)
+    return (all(res.within_tolerance().values()) and not _breaks_a_residual(_residuals(s, nlp, dyn, traj1), res)
+            and effort_energy(traj) < energy1)
 
 
 def _breaks_a_residual(before, after) -> bool:
