@@ -66,13 +66,28 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, old)
 
 
+def _exit_now(code: int) -> None:
+    """Exit with ``code`` at once, its output flushed: after a KeyboardInterrupt inside an import, Python
+    can end the process by SIGINT whatever code it is given (an extension module evaluating code there,
+    through CPython's PyRun_*, leaves its 'unhandled KeyboardInterrupt' flag set; 1 run in 18 of `plan`
+    signalled 0.5 s in exited -2 instead of 4). Nothing has been written yet to lose."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
+
+
 def _main(argv: list[str] | None) -> int:
     try:
         mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too
         parser = build_parser(mods)
     except KeyboardInterrupt:
         print("gaitforge: interrupted", file=sys.stderr)
-        return exitcodes.INTERRUPTED
+        _exit_now(exitcodes.INTERRUPTED)
     args = parser.parse_args(argv)
     errors: list[tuple[type[BaseException], int]] = []
     for m in mods:

@@ -390,19 +390,39 @@ def servo_torque_speed(servo_map) -> tuple[tuple[str, float], ...]:
     return tuple((s.joint, ActuatorParams.for_model(s.model).back_emf_nms) for s in servo_map.servos)
 
 
-def print_model_notes(m, limit: int = 5) -> None:
-    """The model's warnings (which character file, guessed contacts, tolerated URDF quirks), at most
-    ``limit`` of them, on stderr: a plan says what it was made from."""
-    for w in m.warnings[:limit]:
+def model_notes(m, servo_map=None) -> list[str]:
+    """The model's warnings, those on limits that read as placeholders first (a plan takes them at their
+    word); with ``servo_map``, without the note on placeholder efforts: the servos cap the joints they
+    drive, and ``unmapped_joints_note`` names the others with their efforts."""
+    from urdf_io.build import PLACEHOLDER_EFFORT_NOTE, PLACEHOLDER_NOTE
+
+    notes = [w for w in m.warnings if servo_map is None or PLACEHOLDER_EFFORT_NOTE not in w]
+    return sorted(notes, key=lambda w: PLACEHOLDER_NOTE not in w)     # stable: the rest in their order
+
+
+def print_model_notes(m, limit: int = 5, servo_map=None) -> None:
+    """The model's notes (``model_notes``: which character file, guessed contacts, tolerated URDF
+    quirks, placeholder limits), at most ``limit`` of them, on stderr: a plan says what it was made from."""
+    notes = model_notes(m, servo_map)
+    for w in notes[:limit]:
         print(f"  {m.name}: {w}", file=sys.stderr)
-    if len(m.warnings) > limit:
-        print(f"  {m.name}: {len(m.warnings) - limit} more notes on the model: gaitforge info", file=sys.stderr)
+    if len(notes) > limit:
+        print(f"  {m.name}: {len(notes) - limit} more notes on the model: gaitforge info", file=sys.stderr)
 
 
 def run(args) -> int:
+    from planner.ipopt import StopOnSignal
+
+    # Ctrl-C and SIGTERM set the event from here on, instead of raising: a KeyboardInterrupt raised while
+    # the model loads or the speed limit is fitted (CasADi at work) can be swallowed there, and the plan
+    # ran on (1 run in 10 of `plan canine` signalled 0.6 s in, on a loaded machine); the event stops the
+    # plan at its first iterate, which is saved, marked interrupted
+    with StopOnSignal() as stop:
+        return _run(args, stop)
+
+
+def _run(args, stop) -> int:
     m = load_character(args.character)
-    if not args.quiet:
-        print_model_notes(m)
     smap = None
     if args.supply is not None:
         if args.servos is None:
@@ -413,6 +433,9 @@ def run(args) -> int:
         from gaitforge.servo_maps import load_servo_map
 
         smap = load_servo_map(args.servos)
+    if not args.quiet:
+        print_model_notes(m, servo_map=smap)
+    if smap is not None:
         if args.supply is not None:
             from hw_export.servomap import supply_out_of_range
 
@@ -438,7 +461,7 @@ def run(args) -> int:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name
     warm = Trajectory.load(args.warm_start) if args.warm_start else None
-    r = (plan_to_step_target if own_step else plan)(m, s, out, warm_start=warm, quiet=args.quiet)
+    r = (plan_to_step_target if own_step else plan)(m, s, out, warm_start=warm, quiet=args.quiet, stop=stop)
     rep = r.report
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")

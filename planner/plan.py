@@ -6,6 +6,7 @@ import math
 import os
 import shutil
 import sys
+import threading
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -313,23 +314,26 @@ SOLVER_LOGS = "solver*.log"
 
 
 def plan(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
-         warm_start: Trajectory | None = None, quiet: bool = False, _seed_only: bool = False) -> PlanResult:
+         warm_start: Trajectory | None = None, quiet: bool = False, stop: threading.Event | None = None,
+         _seed_only: bool = False) -> PlanResult:
     """Plan a gait. Writes ``trajectory.npz``, ``report.json``, ``gains.npz`` and the solver logs to ``out_dir``.
-    (``_seed_only``: the solve stages alone, for a seed: no physics report, law or files.)
+    (``_seed_only``: the solve stages alone, for a seed: no physics report, law or files.) ``stop``: an
+    event that Ctrl-C and SIGTERM set, installed by a caller from its own start (`gaitforge plan` before it
+    loads the model: a KeyboardInterrupt raised inside CasADi can be lost); set, the solve stops.
 
     A folder that already holds a plan keeps it until this one ends: the run writes into a hidden
     folder inside it, whose files then replace the old plan's (stale logs and law removed); if the run
     is interrupted, its iterate goes to ``out_dir/interrupted/`` instead and the old plan stays whole."""
     final = Path(out_dir) if out_dir is not None else None
     if final is None or _seed_only or not (final / "trajectory.npz").is_file():
-        return _plan(m, s, final, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
+        return _plan(m, s, final, warm_start=warm_start, quiet=quiet, stop=stop, _seed_only=_seed_only)
     import tempfile
 
     for stale in final.glob(STAGING + "*"):      # a run killed outright (SIGKILL) left its staging behind
         shutil.rmtree(stale, ignore_errors=True)
     staging = Path(tempfile.mkdtemp(prefix=STAGING, dir=final))
     try:
-        r = _plan(m, s, staging, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only)
+        r = _plan(m, s, staging, warm_start=warm_start, quiet=quiet, stop=stop, _seed_only=_seed_only)
         if r.interrupted:
             dest = _interrupted_dir(final)
             staging.replace(dest)
@@ -383,9 +387,9 @@ def _write_report(out: Path, report: dict) -> None:
 
 
 def _plan(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Trajectory | None, quiet: bool,
-          _seed_only: bool) -> PlanResult:
+          stop: threading.Event | None, _seed_only: bool) -> PlanResult:
     s = s.validate()
-    with StopOnSignal() as stop:      # from the start: a signal while the NLPs are built stops the first solve
+    with StopOnSignal(stop) as stop:  # from the start: a signal while the NLPs are built stops the first solve
         return _planned(m, s, out, warm_start=warm_start, quiet=quiet, _seed_only=_seed_only, stop=stop)
 
 
@@ -417,10 +421,10 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
     interrupted = False
     seed, seeded = None, None
     if warm_start is None and sagittal_seed_applies(s):
-        seed = _sagittal_seed(m, s, deadline, quiet)
+        seed = _sagittal_seed(m, s, deadline, quiet, stop)
         seeded = ("sagittal", "3d stage: on from the sagittal plan, lifted into 3d", "3d from its own coarse stage")
     elif warm_start is None and edge_seed_applies(s):
-        seed = _edge_free_seed(m, s, deadline, quiet)
+        seed = _edge_free_seed(m, s, deadline, quiet, stop)
         seeded = ("edge-free", "edge stage: on from the edge-free plan, limbs and feet now clear the stair edges",
                   "planning with the edges from the seed")
     if seed is not None:
@@ -436,154 +440,153 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
             _log(f"  {on}", quiet)
         else:
             _log(f"  {name} stage: IPOPT did not succeed ({seed.status}); {fallback}", quiet)
-    with StopOnSignal(stop):   # the same event (a seed, a plan of its own, put back the handlers it found)
-        if warm_start is not None:
-            old = values_from_trajectory(warm_start, fine)
-            h_new = resample(old, s.nodes)["h"]
-            vals = settle_contacts(resample(old, s.nodes, qd_scale=float(warm_start.t[-1]) / float(h_new.sum() * s.hm)),
-                                   fine)
-            x0 = fine.vars.pack(vals)
+    if warm_start is not None:
+        old = values_from_trajectory(warm_start, fine)
+        h_new = resample(old, s.nodes)["h"]
+        vals = settle_contacts(resample(old, s.nodes, qd_scale=float(warm_start.t[-1]) / float(h_new.sum() * s.hm)),
+                               fine)
+        x0 = fine.vars.pack(vals)
+        mu_init = 1e-4
+    else:
+        if coarse is None and (cs := _coarse_settings(s)) is not None:   # a seed that failed: from scratch
+            coarse = build_nlp(m, dyn, cs)
+        if coarse is not None:
+            x0c = coarse.vars.pack(_guess(coarse, m))
+            _log(f"  coarse stage: {cs.nodes} nodes of {cs.hm:.3g} s, {coarse.vars.n} variables, "
+                 f"{coarse.ng} constraints", quiet)
+            oc = solve(coarse, x0c, log_path=logdir / "solver_coarse.log", label="coarse", stop=stop,
+                       deadline=deadline, quiet=quiet)
+            stages.append(_stage("coarse", cs.nodes, oc, t_all))
+            _log(f"  coarse stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s (set-up {oc.t_setup:.2f} s)",
+                 quiet)
+            if oc.halted:
+                interrupted = True
+                vals_c = coarse.vars.unpack(oc.x)
+                traj = trajectory_from_values(m, coarse, vals_c, s.task)
+                return _finish(m, s, coarse, dyn, traj, vals_c, stages, out, oc.status, False, True,
+                               t_dyn, t_nlp, t_all, _seed_only)
+            if fine is None:
+                t0 = time.perf_counter()
+                fine = build_nlp(m, dyn, s)
+                t_nlp += time.perf_counter() - t0
+            vals = settle_contacts(resample(coarse.vars.unpack(oc.x), s.nodes), fine)
             mu_init = 1e-4
         else:
-            if coarse is None and (cs := _coarse_settings(s)) is not None:   # a seed that failed: from scratch
-                coarse = build_nlp(m, dyn, cs)
-            if coarse is not None:
-                x0c = coarse.vars.pack(_guess(coarse, m))
-                _log(f"  coarse stage: {cs.nodes} nodes of {cs.hm:.3g} s, {coarse.vars.n} variables, "
-                     f"{coarse.ng} constraints", quiet)
-                oc = solve(coarse, x0c, log_path=logdir / "solver_coarse.log", label="coarse", stop=stop,
-                           deadline=deadline, quiet=quiet)
-                stages.append(_stage("coarse", cs.nodes, oc, t_all))
-                _log(f"  coarse stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s (set-up {oc.t_setup:.2f} s)",
-                     quiet)
-                if oc.halted:
-                    interrupted = True
-                    vals_c = coarse.vars.unpack(oc.x)
-                    traj = trajectory_from_values(m, coarse, vals_c, s.task)
-                    return _finish(m, s, coarse, dyn, traj, vals_c, stages, out, oc.status, False, True,
-                                   t_dyn, t_nlp, t_all, _seed_only)
-                if fine is None:
-                    t0 = time.perf_counter()
-                    fine = build_nlp(m, dyn, s)
-                    t_nlp += time.perf_counter() - t0
-                vals = settle_contacts(resample(coarse.vars.unpack(oc.x), s.nodes), fine)
-                mu_init = 1e-4
-            else:
-                vals = _guess(fine, m)
-                mu_init = None
-            x0 = fine.vars.pack(vals)
-        _log(f"  fine stage: {s.nodes} nodes of {s.hm:.3g} s, {fine.vars.n} variables, {fine.ng} constraints",
-             quiet)
-        x0 = np.clip(x0, fine.lbw, fine.ubw)
-        eps_cap = TIGHTEN * TOLERANCES["max_complementarity"]
-        if s.solver == "fatrop":
-            from planner.fatrop import solve_fatrop
+            vals = _guess(fine, m)
+            mu_init = None
+        x0 = fine.vars.pack(vals)
+    _log(f"  fine stage: {s.nodes} nodes of {s.hm:.3g} s, {fine.vars.n} variables, {fine.ng} constraints",
+         quiet)
+    x0 = np.clip(x0, fine.lbw, fine.ubw)
+    eps_cap = TIGHTEN * TOLERANCES["max_complementarity"]
+    if s.solver == "fatrop":
+        from planner.fatrop import solve_fatrop
 
-            _log("  fine stage: FATROP (stage-wise Riccati interior point; not interruptible until it stops)", quiet)
-            of = solve_fatrop(fine, x0, mu_init=mu_init, max_iter=min(s.max_iter, 1000), quiet=not s.verbose)
+        _log("  fine stage: FATROP (stage-wise Riccati interior point; not interruptible until it stops)", quiet)
+        of = solve_fatrop(fine, x0, mu_init=mu_init, max_iter=min(s.max_iter, 1000), quiet=not s.verbose)
+    else:
+        of = solve(fine, x0, log_path=logdir / "solver.log", label="fine", mu_init=mu_init, stop=stop,
+                   deadline=deadline, quiet=quiet, eps_target=eps_cap if s.stop_at_tolerance else None)
+    stages.append(_stage("fine", s.nodes, of, t_all))
+    _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
+    status, success, x = of.status, of.success, of.x
+    lam, interrupted = of.lam, of.halted
+    # a seed needs no tighter eps than IPOPT's own stop gives it (the Finger Runner's sagittal sprint
+    # spent 358 tighten iterations for nothing a 3d solve would keep)
+    if (success and not interrupted and not _seed_only and _eps(fine, x) > eps_cap
+            and _tighten_needed(s, fine, dyn, m, x, quiet)):
+        # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
+        # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
+        # a tighter tol, to the first iterate within 0.9 of the tolerance
+        eps1 = _eps(fine, x)
+        _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
+             quiet)
+        tight = _resettled(fine, tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER))
+        ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
+                   deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"],
+                   accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
+        stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
+        _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
+             f"{_eps(fine, ot.x):.2e}", quiet)
+        interrupted = ot.halted
+        if ot.success or interrupted:
+            x, status, lam = ot.x, ot.status if interrupted else status, ot.lam
         else:
-            of = solve(fine, x0, log_path=logdir / "solver.log", label="fine", mu_init=mu_init, stop=stop,
-                       deadline=deadline, quiet=quiet, eps_target=eps_cap if s.stop_at_tolerance else None)
-        stages.append(_stage("fine", s.nodes, of, t_all))
-        _log(f"  fine stage: {of.status} after {of.iterations} iterations, {of.wall:.1f} s (set-up {of.t_setup:.2f} s)", quiet)
-        status, success, x = of.status, of.success, of.x
-        lam, interrupted = of.lam, of.halted
-        # a seed needs no tighter eps than IPOPT's own stop gives it (the Finger Runner's sagittal sprint
-        # spent 358 tighten iterations for nothing a 3d solve would keep)
-        if (success and not interrupted and not _seed_only and _eps(fine, x) > eps_cap
-                and _tighten_needed(s, fine, dyn, m, x, quiet)):
-            # IPOPT's tol can be met while eps still sits above the complementarity tolerance (the
-            # larger collocation NLPs stop at 1.2e-4 to 2e-3, still decreasing): go on from there with
-            # a tighter tol, to the first iterate within 0.9 of the tolerance
+            status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
+        level = _eps(fine, x)
+        reached = level <= TIGHTEN_LAST * TOLERANCES["max_complementarity"]
+        while not reached and not interrupted and lam is not None and level > eps_cap:
+            # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
+            # too, or it converged above the tolerance: re-solve the last result with eps bounded
+            # (a Scholtes relaxation at fixed levels, each CAP_STEP lower, warm-started with the
+            # multipliers; the Giraffe's cycle with --no-slide --land-first: 1.5e-4 to 4.7e-5 in
+            # 167 iterations, where the tighten stage had stopped at its limit; bench/NOTES.md)
+            level = max(eps_cap, level / CAP_STEP)
             eps1 = _eps(fine, x)
-            _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
+            _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
+            # stopping at the first iterate that passes the report's check, as the tighten stage does
+            # (HyQ's 8 m cap stage held eps at 6.1e-5 to its 300-iteration limit, rows just over
+            # constr_viol_tol, and was not kept; bench/NOTES.md, twenty-first session)
+            oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
+                              deadline=deadline, quiet=quiet, early=s.stop_at_tolerance,
+                              accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
+            stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
+            _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
+                 f"{_eps(fine, oc.x):.2e}", quiet)
+            interrupted = oc.halted
+            if oc.success or interrupted:
+                x, lam = oc.x, oc.lam
+                status = oc.status if interrupted else f"{of.status} (after the cap stage at eps {level:.1e})"
+            if not oc.success:
+                break
+            level = min(level, _eps(fine, x))
+            if level <= TOLERANCES["max_complementarity"] and _passes_check(s, fine, dyn, m, x):
+                break      # converged as the report defines it: a lower level would buy nothing
+    if s.energy_stage and success and not interrupted and _eps(fine, x) > TOLERANCES["max_complementarity"]:
+        # the stage holds eps at most where it is and has no reason to lower it: the plan stays over
+        # tolerance, and the stage would spend up to its 400 iterations on a plan that cannot converge
+        # (creature21's 8 m ended its cap stage at eps 0.13, bench/NOTES.md, twenty-first session)
+        _log(f"  energy stage: skipped (eps {_eps(fine, x):.2e} is over the complementarity tolerance, which "
+             "the stage would not bring down)", quiet)
+    elif s.energy_stage and success and not interrupted:
+        vals1 = fine.vars.unpack(x)
+        traj1 = trajectory_from_values(m, fine, vals1, s.task)
+        stage1_energy = effort_energy(traj1)
+        lbw, ubw = fine.lbw.copy(), fine.ubw.copy()
+        ubw[fine.vars.slice("eps")] = max(vals1["eps"][0], 1e-9)
+        lbw[fine.vars.slice("eps")] = 0.0
+        f2 = fine.energy_expr / (fine.scales.mg * fine.scales.length) ** 2
+        # warm-started from the last stage's multipliers at a small barrier: from the same point IPOPT
+        # then needs fewer iterations and stops at lower effort than from a cold start at mu 1e-4
+        # (Finger Runner cycle 192 against 234 iterations, cost of transport 0.54 against 0.82;
+        # Canine cycle 86 against 89, 0.96 against 1.12; bench/NOTES.md)
+        energy_nlp = _resettled(fine, max_iter=min(s.max_iter, ENERGY_MAX_ITER))
+        oe = solve(energy_nlp, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
+                   mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam)
+        stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
+                             stage1_eps=float(vals1["eps"][0])))
+        _log(f"  energy stage: {oe.status} after {oe.iterations} iterations, {oe.wall:.1f} s", quiet)
+        if oe.success and _breaks_a_residual(_residuals(s, fine, dyn, traj1), _residuals(
+                s, fine, dyn, trajectory_from_values(m, fine, fine.vars.unpack(oe.x), s.task))):
+            # eps bounds the complementarity rows, not every residual as the check measures it: a
+            # 16-node plan's energy stage took its stick-slip from 2e-5 to 1.7e-4, over tolerance
+            status = f"{status} (energy stage: a residual over tolerance; stage-1 result kept)"
+            _log("  energy stage: its result breaks a residual the stage-1 result meets; stage-1 result kept",
                  quiet)
-            tight = _resettled(fine, tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER))
-            ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
-                       deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"],
-                       accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
-            stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
-            _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
-                 f"{_eps(fine, ot.x):.2e}", quiet)
-            interrupted = ot.halted
-            if ot.success or interrupted:
-                x, status, lam = ot.x, ot.status if interrupted else status, ot.lam
-            else:
-                status = f"{status} (tighten stage: {ot.status}; the fine stage's result kept)"
-            level = _eps(fine, x)
-            reached = level <= TIGHTEN_LAST * TOLERANCES["max_complementarity"]
-            while not reached and not interrupted and lam is not None and level > eps_cap:
-                # the last resort, where the weighted eps crept for the tighten stage's 400 iterations
-                # too, or it converged above the tolerance: re-solve the last result with eps bounded
-                # (a Scholtes relaxation at fixed levels, each CAP_STEP lower, warm-started with the
-                # multipliers; the Giraffe's cycle with --no-slide --land-first: 1.5e-4 to 4.7e-5 in
-                # 167 iterations, where the tighten stage had stopped at its limit; bench/NOTES.md)
-                level = max(eps_cap, level / CAP_STEP)
-                eps1 = _eps(fine, x)
-                _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
-                # stopping at the first iterate that passes the report's check, as the tighten stage does
-                # (HyQ's 8 m cap stage held eps at 6.1e-5 to its 300-iteration limit, rows just over
-                # constr_viol_tol, and was not kept; bench/NOTES.md, twenty-first session)
-                oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
-                                  deadline=deadline, quiet=quiet, early=s.stop_at_tolerance,
-                                  accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
-                stages.append(_stage("cap", s.nodes, oc, t_all, stage1_eps=eps1, cap=level))
-                _log(f"  cap stage: {oc.status} after {oc.iterations} iterations, {oc.wall:.1f} s, eps "
-                     f"{_eps(fine, oc.x):.2e}", quiet)
-                interrupted = oc.halted
-                if oc.success or interrupted:
-                    x, lam = oc.x, oc.lam
-                    status = oc.status if interrupted else f"{of.status} (after the cap stage at eps {level:.1e})"
-                if not oc.success:
-                    break
-                level = min(level, _eps(fine, x))
-                if level <= TOLERANCES["max_complementarity"] and _passes_check(s, fine, dyn, m, x):
-                    break      # converged as the report defines it: a lower level would buy nothing
-        if s.energy_stage and success and not interrupted and _eps(fine, x) > TOLERANCES["max_complementarity"]:
-            # the stage holds eps at most where it is and has no reason to lower it: the plan stays over
-            # tolerance, and the stage would spend up to its 400 iterations on a plan that cannot converge
-            # (creature21's 8 m ended its cap stage at eps 0.13, bench/NOTES.md, twenty-first session)
-            _log(f"  energy stage: skipped (eps {_eps(fine, x):.2e} is over the complementarity tolerance, which "
-                 "the stage would not bring down)", quiet)
-        elif s.energy_stage and success and not interrupted:
-            vals1 = fine.vars.unpack(x)
-            traj1 = trajectory_from_values(m, fine, vals1, s.task)
-            stage1_energy = effort_energy(traj1)
-            lbw, ubw = fine.lbw.copy(), fine.ubw.copy()
-            ubw[fine.vars.slice("eps")] = max(vals1["eps"][0], 1e-9)
-            lbw[fine.vars.slice("eps")] = 0.0
-            f2 = fine.energy_expr / (fine.scales.mg * fine.scales.length) ** 2
-            # warm-started from the last stage's multipliers at a small barrier: from the same point IPOPT
-            # then needs fewer iterations and stops at lower effort than from a cold start at mu 1e-4
-            # (Finger Runner cycle 192 against 234 iterations, cost of transport 0.54 against 0.82;
-            # Canine cycle 86 against 89, 0.96 against 1.12; bench/NOTES.md)
-            energy_nlp = _resettled(fine, max_iter=min(s.max_iter, ENERGY_MAX_ITER))
-            oe = solve(energy_nlp, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
-                       mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam)
-            stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
-                                 stage1_eps=float(vals1["eps"][0])))
-            _log(f"  energy stage: {oe.status} after {oe.iterations} iterations, {oe.wall:.1f} s", quiet)
-            if oe.success and _breaks_a_residual(_residuals(s, fine, dyn, traj1), _residuals(
-                    s, fine, dyn, trajectory_from_values(m, fine, fine.vars.unpack(oe.x), s.task))):
-                # eps bounds the complementarity rows, not every residual as the check measures it: a
-                # 16-node plan's energy stage took its stick-slip from 2e-5 to 1.7e-4, over tolerance
-                status = f"{status} (energy stage: a residual over tolerance; stage-1 result kept)"
-                _log("  energy stage: its result breaks a residual the stage-1 result meets; stage-1 result kept",
-                     quiet)
-            elif oe.success:
-                x = oe.x
-            elif not oe.halted and _kept_at_limit(s, fine, dyn, m, oe.x, traj1, stage1_energy):
-                # Go1's, A1's and Solo12's 8 m plans ran the stage to its limit with the effort still
-                # falling (bench/NOTES.md, twenty-first session): an iterate there that passes the check
-                # as the stage-1 result does, with less effort, is a better plan of the same standing
-                x = oe.x
-                status = f"{status} (energy stage: {oe.status}; its last iterate passes the check and is kept)"
-                _log("  energy stage: its last iterate passes the check with less effort; kept", quiet)
-            else:
-                # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
-                # converges after 180 iterations, broke a residual at every limit from 10 to 170
-                status = f"{status} (energy stage: {oe.status}; stage-1 result kept)"
-            interrupted = oe.halted
+        elif oe.success:
+            x = oe.x
+        elif not oe.halted and _kept_at_limit(s, fine, dyn, m, oe.x, traj1, stage1_energy):
+            # Go1's, A1's and Solo12's 8 m plans ran the stage to its limit with the effort still
+            # falling (bench/NOTES.md, twenty-first session): an iterate there that passes the check
+            # as the stage-1 result does, with less effort, is a better plan of the same standing
+            x = oe.x
+            status = f"{status} (energy stage: {oe.status}; its last iterate passes the check and is kept)"
+            _log("  energy stage: its last iterate passes the check with less effort; kept", quiet)
+        else:
+            # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
+            # converges after 180 iterations, broke a residual at every limit from 10 to 170
+            status = f"{status} (energy stage: {oe.status}; stage-1 result kept)"
+        interrupted = oe.halted
     vals = fine.vars.unpack(x)
     traj = trajectory_from_values(m, fine, vals, s.task)
     return _finish(m, s, fine, dyn, traj, vals, stages, out, status, success, interrupted, t_dyn, t_nlp, t_all,
@@ -604,15 +607,15 @@ def edge_seed_applies(s: PlanSettings) -> bool:
     return s.edge_clearance and s.terrain.has_edges
 
 
-def _edge_free_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool) -> PlanResult:
+def _edge_free_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool, stop) -> PlanResult:
     """The plan without the stairs' edge rows (its coarse and fine stages only), to start from."""
     left = None if deadline is None else max(1.0, deadline - time.monotonic())
     _log("  edge-free stage: the plan without the stair-edge rows first, then on from it with them", quiet)
-    return plan(m, s.with_(edge_clearance=False, energy_stage=False, max_time=left), None, quiet=quiet,
+    return plan(m, s.with_(edge_clearance=False, energy_stage=False, max_time=left), None, quiet=quiet, stop=stop,
                 _seed_only=True)
 
 
-def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool) -> PlanResult | None:
+def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet: bool, stop) -> PlanResult | None:
     """The plan in the sagittal plane (its coarse and fine stages only), to start a 3d solve from: the 3d
     solve from it needs far fewer iterations than from the gait seed (the Humanoid's 8 m: 387 + a
     tighten stage against 389 coarse + 780 fine; bench/NOTES.md, ninth session). None when the
@@ -621,7 +624,8 @@ def _sagittal_seed(m: Morphology, s: PlanSettings, deadline: float | None, quiet
     left = None if deadline is None else max(1.0, deadline - time.monotonic())
     _log("  sagittal stage: the plan in the sagittal plane first, the 3d solve then starts from it", quiet)
     try:
-        return plan(m, s.with_(mode="sagittal", energy_stage=False, max_time=left), None, quiet=quiet, _seed_only=True)
+        return plan(m, s.with_(mode="sagittal", energy_stage=False, max_time=left), None, quiet=quiet, stop=stop,
+                    _seed_only=True)
     except PlannerError as e:
         _log(f"  sagittal stage: skipped ({e})", quiet)
         return None
@@ -687,13 +691,14 @@ PLAN_FILES = ("trajectory.npz", "gains.npz", "report.json", "solver.log")
 
 
 def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
-                        warm_start: Trajectory | None = None, quiet: bool = False) -> PlanResult:
+                        warm_start: Trajectory | None = None, quiet: bool = False,
+                        stop: threading.Event | None = None) -> PlanResult:
     """``plan``; then, when a converged plan's steps miss the continuous-time target (a body whose
     limbs are quicker than its nominal step), plan once more at the step ``finer_step`` gives, over the
     same horizon, warm-started from the first plan. The second plan replaces the first only when it
     converges; its report.json has ``step_refined_from`` (the first plan's hm, nodes and step error)."""
     t0 = time.monotonic()
-    r = plan(m, s, out_dir, warm_start=warm_start, quiet=quiet)
+    r = plan(m, s, out_dir, warm_start=warm_start, quiet=quiet, stop=stop)
     acc = (r.report.get("step_accuracy") or {})
     err = acc.get("joint_error_rad")
     if not r.converged or r.interrupted or not err or acc.get("meets_target", True):
@@ -711,7 +716,7 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
 
     with tempfile.TemporaryDirectory(prefix="gaitforge-refine-") as tmp:
         r2 = plan(m, s.with_(hm=hm, nodes=nodes, max_time=left).validate(), Path(tmp) if out_dir is not None else None,
-                  warm_start=r.trajectory, quiet=quiet)
+                  warm_start=r.trajectory, quiet=quiet, stop=stop)
         if not r2.converged:
             _log(f"  the finer plan {'was interrupted' if r2.interrupted else 'did not converge'} ({r2.status}): "
                  "the first plan is kept", quiet and not r2.interrupted)

@@ -267,8 +267,30 @@ def test_placeholder_limits_are_said_and_a_character_file_silences_them(tmp_path
     wild = '<limit lower="-10" upper="10" effort="1000" velocity="20"/>'
     text = " ".join(bot(wild))
     assert "joint 'hip': effort 1000 N m" in text and "a placeholder?" in text
+    from urdf_io.build import PLACEHOLDER_EFFORT_NOTE
+
+    assert PLACEHOLDER_EFFORT_NOTE in text         # what plan --servos drops
     assert "joint 'hip': a range of more than a turn ([-10, 10] rad)" in text
     assert not any("placeholder" in w for w in bot(wild, "[joints.hip]\neffort = 1000.0\nlower = -10.0\nupper = 10.0\n",
                                                    name="mine"))
     real = '<limit lower="-3.14159" upper="3.14159" effort="2" velocity="20"/>'
     assert not any("placeholder" in w for w in bot(real, name="real"))
+
+
+def test_placeholder_notes_come_first_and_servos_answer_the_effort_one(tmp_path):
+    """``plan`` prints five notes: those on placeholder limits go first, so older notes (guessed contacts,
+    tolerated quirks) cannot push them out; with a servo map the effort note goes (the servos cap what
+    they drive, and the unmapped-joints note names the rest with their efforts), the range note stays."""
+    from dataclasses import replace
+
+    from gaitforge.cmd_plan import model_notes
+    from hw_export.servomap import load_servo_map
+    from urdf_io.character import characters_dir
+
+    m = load_character("servo_quad")
+    efforts = "joint 'hip': effort 1000 N m, 500x or more the body's weight times the lever to its contacts: a placeholder? ..."
+    ranges = "joint 'hip': a range of more than a turn ([-10, 10] rad): a placeholder? ..."
+    m = replace(m, warnings=tuple(f"note {i}" for i in range(6)) + (efforts, ranges))
+    assert model_notes(m)[:2] == [efforts, ranges] and model_notes(m)[2:] == [f"note {i}" for i in range(6)]
+    smap = load_servo_map(characters_dir() / "servo_quad" / "servos.toml")
+    assert model_notes(m, smap) == [ranges] + [f"note {i}" for i in range(6)]

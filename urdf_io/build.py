@@ -17,6 +17,8 @@ DEFAULT_TORQUE_SCALE = {"knee": 1.0, "elbow": 1.0, "plain": 0.6}
 # placeholder (Solo12's and Bolt's 1000 N m on 2.5 and 1.3 kg robots: 128x and 185x; real robots and the
 # bundled characters 0.01-1.6x): said, since plans and their feedback laws take it at its word
 PLACEHOLDER_EFFORT = 20.0
+PLACEHOLDER_NOTE = "a placeholder?"      # in each note on a limit that reads as one (effort, range)
+PLACEHOLDER_EFFORT_NOTE = "the body's weight times the lever to its contacts: " + PLACEHOLDER_NOTE
 
 
 @dataclass(frozen=True)
@@ -270,12 +272,12 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
     if big_effort:
         lo = min(r for _, _, r in big_effort)
         warnings.append(f"{_listed([n for n, _, _ in big_effort])}: effort {_span([e for _, e, _ in big_effort])} N m, "
-                        f"{lo:.0f}x or more the body's weight times the lever to its contacts: a placeholder? plans "
+                        f"{lo:.0f}x or more {PLACEHOLDER_EFFORT_NOTE} plans "
                         "and their feedback laws use it as a real limit (give the real one: [joints.NAME] effort = "
                         "... in a character file)")
     if wide:
         warnings.append(f"{_listed([n for n, _, _ in wide])}: a range of more than a turn "
-                        f"([{wide[0][1]:g}, {wide[0][2]:g}] rad{' and others' if len({(a, b) for _, a, b in wide}) > 1 else ''}): a placeholder? "
+                        f"([{wide[0][1]:g}, {wide[0][2]:g}] rad{' and others' if len({(a, b) for _, a, b in wide}) > 1 else ''}): {PLACEHOLDER_NOTE} "
                         "a plan may swing a limb through the body or the ground between its ends (give the real "
                         "stops: [joints.NAME] lower = ..., upper = ...)")
     init = dict(initial_joints or {})
