@@ -192,6 +192,8 @@ TIGHTEN = 0.5      # the fine stage's eps must end below this share of the compl
 TIGHTEN_TOL = 0.01  # ... else it goes on at this share of its IPOPT tol, for at most
 TIGHTEN_MAX_ITER = 400  # iterations (the canine's 8 m sprint crept from eps 1.7e-3 to 8e-4 in 730)
 TIGHTEN_LAST = 0.9  # the last resort stops at this share of the tolerance (rows hold to 1e-7 of eps)
+TIGHTEN_MORE = 1    # a tighten stage at its limit goes on from its last iterate this many times more, when
+TIGHTEN_PROGRESS = 0.5  # its eps fell to at most this share of where it started
 CAP_STEP = 5.0      # a capped stage bounds eps this many times lower than the last, down to the cap
 CAP_MAX_ITER = 300  # a capped stage that has not held its level by then is taken to fail
 ENERGY_MAX_ITER = 400  # the energy stage's budget: it converged in 105-317 on the four characters' plans, and
@@ -502,12 +504,24 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
         _log(f"  tighten stage: eps {eps1:.2e} is above {eps_cap:.1e}; going on at tol {s.tol * TIGHTEN_TOL:.0e}",
              quiet)
         tight = _resettled(fine, tol=s.tol * TIGHTEN_TOL, max_iter=min(s.max_iter, TIGHTEN_MAX_ITER))
-        ot = solve(tight, x, log_path=logdir / "solver_tighten.log", label="tighten", mu_init=1e-6, stop=stop,
-                   deadline=deadline, quiet=quiet, eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"],
-                   accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
-        stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=eps1))
-        _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
-             f"{_eps(fine, ot.x):.2e}", quiet)
+        xt, lt = x, None
+        for round_ in range(1 + TIGHTEN_MORE):
+            ot = solve(tight, xt, log_path=logdir / f"solver_tighten{round_ or ''}.log", label="tighten",
+                       mu_init=1e-6, stop=stop, deadline=deadline, quiet=quiet, lam=lt,
+                       eps_target=TIGHTEN_LAST * TOLERANCES["max_complementarity"],
+                       accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
+            stages.append(_stage("tighten", s.nodes, ot, t_all, stage1_eps=_eps(fine, xt)))
+            _log(f"  tighten stage: {ot.status} after {ot.iterations} iterations, {ot.wall:.1f} s, eps "
+                 f"{_eps(fine, ot.x):.2e}", quiet)
+            if (ot.success or ot.halted or ot.status != "Maximum_Iterations_Exceeded"
+                    or _eps(fine, ot.x) > TIGHTEN_PROGRESS * _eps(fine, xt)):
+                break
+            # at its limit but still on its way (HyQ's 8 m: 3.05e-4 to 1.07e-4 in 400 iterations, 10%
+            # in its last 60, where a cap stage from the fine result then crawled): on from its last
+            # iterate with its multipliers
+            _log(f"  tighten stage: eps fell from {_eps(fine, xt):.2e} to {_eps(fine, ot.x):.2e}; going on "
+                 "from there", quiet)
+            xt, lt = ot.x, ot.lam
         interrupted = ot.halted
         if ot.success or interrupted:
             x, status, lam = ot.x, ot.status if interrupted else status, ot.lam

@@ -802,6 +802,21 @@ def test_cap_stage_takes_over_when_the_tighten_stage_fails(runner, tmp_path, mon
     assert any(p.stat().st_size > 0 for p in tmp_path.glob("solver_cap*.log"))
 
 
+def test_a_tighten_stage_on_its_way_goes_on_from_its_last_iterate(runner, tmp_path, monkeypatch):
+    """A tighten stage at its limit whose eps fell to half or less goes on once more from its last
+    iterate, with its multipliers (HyQ's 8 m: 3.05e-4 to 1.07e-4 in 400 iterations, still falling); the
+    second round starts where the first stopped, and the cap stages take over after it."""
+    import planner.plan as P
+
+    monkeypatch.setattr(P, "TIGHTEN_MAX_ITER", 10)
+    r = plan(runner, PlanSettings(nodes=20, distance=0.5, eps_weight=1.0), tmp_path, quiet=True)
+    tight = [s for s in r.report["stages"] if s["stage"] == "tighten"]
+    assert len(tight) == 2 and all(t["iterations"] == 10 for t in tight)
+    assert tight[1]["stage1_eps"] <= P.TIGHTEN_PROGRESS * tight[0]["stage1_eps"]
+    assert (tmp_path / "solver_tighten1.log").stat().st_size > 0
+    assert r.converged, r.status
+
+
 def test_progress_lines_name_the_contact_rules():
     from planner.plan import contact_rules_text
 
