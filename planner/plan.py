@@ -589,13 +589,6 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
                  quiet)
         elif oe.success:
             x = oe.x
-        elif not oe.halted and _kept_at_limit(s, fine, dyn, m, oe.x, traj1, stage1_energy):
-            # Go1's, A1's and Solo12's 8 m plans ran the stage to its limit with the effort still
-            # falling (bench/NOTES.md, twenty-first session): an iterate there that passes the check
-            # as the stage-1 result does, with less effort, is a better plan of the same standing
-            x = oe.x
-            status = f"{status} (energy stage: {oe.status}; its last iterate passes the check and is kept)"
-            _log("  energy stage: its last iterate passes the check with less effort; kept", quiet)
         else:
             # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
             # converges after 180 iterations, broke a residual at every limit from 10 to 170
@@ -682,17 +675,6 @@ def _passes_check(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray) ->
     constr_viol_tol (its 1e-7 is 10x inside the residuals' 1e-6)."""
     res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
     return all(res.within_tolerance().values())
-
-
-def _kept_at_limit(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray, traj1: Trajectory,
-                   energy1: float) -> bool:
-    """Whether the energy stage's last iterate ``x``, where it stopped short of converging, replaces the
-    stage-1 result ``traj1``: when it passes the report's residual check, breaks no residual that
-    ``traj1`` meets, and takes less effort (``energy1``, N^2 m^2 s)."""
-    traj = trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task)
-    res = _residuals(s, nlp, dyn, traj)
-    return (all(res.within_tolerance().values()) and not _breaks_a_residual(_residuals(s, nlp, dyn, traj1), res)
-            and effort_energy(traj) < energy1)
 
 
 def _breaks_a_residual(before, after) -> bool:

@@ -65,8 +65,7 @@ def test_a_design_sweep_takes_the_base_characters_energy_and_its_plan_table_wins
 
 def test_the_energy_stage_stops_at_its_budget_and_the_plan_keeps_its_stage1_result(tmp_path, monkeypatch):
     """The stage has ENERGY_MAX_ITER iterations (the Finger Runner's 8 m ran 772 to a failed
-    restoration); an iterate it stops at that fails the check (as ten iterations in does) is not yet a
-    plan, so the stage-1 result stays, and says so."""
+    restoration); an iterate it stops at is not yet a plan, so the stage-1 result stays, and says so."""
     import planner.plan as P
     from planner.settings import PlanSettings
 
@@ -78,22 +77,3 @@ def test_the_energy_stage_stops_at_its_budget_and_the_plan_keeps_its_stage1_resu
     assert r.converged and "energy stage: Maximum_Iterations_Exceeded; stage-1 result kept" in r.status
     assert r.report["effort_energy"] == pytest.approx(st["stage1_energy"], rel=1e-9)
 
-
-def test_an_energy_iterate_at_the_limit_that_passes_the_check_is_kept(tmp_path, monkeypatch):
-    """One iteration short of the stage's own convergence the iterate already passes the report's
-    check with less effort: the plan keeps it, converged, and says so (Go1's and A1's 8 m plans ran
-    the stage to its limit with their effort still falling)."""
-    import planner.plan as P
-    from planner.settings import PlanSettings
-
-    s = PlanSettings(nodes=20, distance=0.4, energy_stage=True)
-    full = P.plan(load_character("finger_runner"), s, tmp_path / "full", quiet=True)
-    st = full.report["stages"][-1]
-    assert st["stage"] == "energy" and st["status"] == "Solve_Succeeded", full.status
-    monkeypatch.setattr(P, "ENERGY_MAX_ITER", st["iterations"] - 1)
-    r = P.plan(load_character("finger_runner"), s, tmp_path / "short", quiet=True)
-    st = r.report["stages"][-1]
-    assert st["status"] == "Maximum_Iterations_Exceeded"
-    assert r.converged and all(r.report["within_tolerance"].values())
-    assert "its last iterate passes the check and is kept" in r.status
-    assert r.report["effort_energy"] < 0.5 * st["stage1_energy"]
