@@ -187,7 +187,7 @@ def test_walker_ref_shifts_the_range_to_the_model_pose(tmp_path):
     j = {x.name: x for x in m.joints}
     assert (j["l_knee"].lower, j["l_knee"].upper) == pytest.approx((-0.3, 2.2))
     assert (j["r_knee"].lower, j["r_knee"].upper) == pytest.approx((0.0, 2.5))
-    assert any("ref" in w and "l_knee (+0.3)" in w for w in m.warnings)
+    assert any("ref" in w and "l_knee by -0.3" in w for w in m.warnings)   # the range moved by -0.3
 
 
 def test_free_ant_loads_and_merges_its_weld(tmp_path):
@@ -279,7 +279,7 @@ def test_info_on_an_mjcf(tmp_path, capsys):
     p = write(tmp_path, WALKER, "walker.xml")
     assert cli_main(["info", str(p)]) == 0
     out = capsys.readouterr().out
-    assert "walker: " in out and "r_knee" in out and "contacts guessed at r_foot, l_foot" in out
+    assert "walker: " in out and "r_knee" in out and "contacts guessed at r_foot_heel, r_foot_toe, l_foot_heel" in out
 
 
 BALL = """<mujoco><worldbody><body name="b" pos="0 0 1"><freejoint/><geom type="sphere" size="0.1"/>
@@ -333,3 +333,85 @@ def test_ranges_that_look_like_radians_under_the_degree_default_are_flagged(tmp_
     radians = load_character(write(tmp_path, "<mujoco model='r'><compiler angle='radian'/>" + body, "r.xml"))
     assert not any("<compiler angle" in w for w in radians.warnings)
     assert abs(radians.joints[0].upper - 1.2) < 1e-9
+
+
+def test_a_box_foot_stands_on_its_heel_and_toe(tmp_path):
+    """A flat box foot gets two contacts, the mid-points of its sole's back and front edges, the same on
+    both feet (one corner picked by a tie stood a biped on one foot's inner toe and the other's outer)."""
+    m = load_character(write(tmp_path, WALKER, "walker.xml"))
+    c = {x.name: x for x in m.contacts}
+    assert sorted(c) == ["l_foot_heel", "l_foot_toe", "r_foot_heel", "r_foot_toe"]
+    for side in ("l", "r"):   # box at (0.04, 0, -0.02), half sizes 0.07, 0.03, 0.015, in the foot's frame
+        assert c[f"{side}_foot_heel"].body == f"{side}_foot"
+        assert np.allclose(c[f"{side}_foot_heel"].point, [-0.03, 0, -0.035], atol=1e-9)
+        assert np.allclose(c[f"{side}_foot_toe"].point, [0.11, 0, -0.035], atol=1e-9)
+
+
+def test_a_root_turned_about_the_vertical_is_planned_facing_its_own_x(tmp_path):
+    """Menagerie's ANYmal C stands turned 180 degrees in its file's world: planned in world axes it walked
+    backwards. The base frame keeps the file's heading, so the legs in front of the base along its own x
+    stay in front, and the note says so."""
+    from planner.dynamics import get_dynamics
+    from planner.nlp import initial_pose
+
+    turned = ANT.replace('<body name="torso" pos="0 0 0.4">', '<body name="torso" pos="0 0 0.4" quat="0 0 0 1">')
+    feet = {}
+    for name, text in (("ant", ANT), ("turned", turned)):
+        m = load_character(write(tmp_path, text, f"{name}.xml"))
+        dyn = get_dynamics(m, "3d")
+        pos = np.array(dyn.contact_pos(initial_pose(m, dyn)))
+        pos = pos.reshape(3, -1).T if pos.shape[0] == 3 else pos.reshape(-1, 3)
+        feet[name] = dict(zip(dyn.contact_names, pos))
+        assert any("turned +180 degrees" in w for w in m.warnings) == (name == "turned")
+    assert set(feet["ant"]) == set(feet["turned"])
+    for n, p in feet["ant"].items():
+        assert np.allclose(feet["turned"][n][:2], p[:2], atol=1e-9), n
+    assert feet["ant"]["fl_shin"][0] > 0 and feet["ant"]["hl_shin"][0] < 0
+
+
+@pytest.mark.parametrize("attr, old, new", [
+    ("range", 'range="0 2.5" ref="0.3"', 'range="nan 2.5" ref="0.3"'),
+    ("pos", '<body name="r_leg" pos="0 0 -0.3">', '<body name="r_leg" pos="0 nan -0.3">'),
+    ("gear", '<motor joint="r_hip" gear="60"', '<motor joint="r_hip" gear="NaN"'),
+])
+def test_a_nan_anywhere_is_refused_by_element_and_line(tmp_path, attr, old, new):
+    """MuJoCo's compiler takes a NaN with a warning naming nothing (a NaN range became no limit, a NaN
+    gear a NaN effort, a NaN position a traceback in the contact guess): refused, named."""
+    assert old in WALKER
+    p = write(tmp_path, WALKER.replace(old, new), "walker.xml")
+    msg = raises(E.NotANumberError, load_character, p, contains=[p, f"{attr}=", "NaN", "line "])
+    assert "nancy" not in msg
+
+
+def test_an_inverted_range_is_refused_not_unlimited(tmp_path):
+    """With autolimits (MuJoCo's default) an inverted range silently leaves a joint unlimited."""
+    p = write(tmp_path, WALKER.replace('range="-0.7 0.7"/>', 'range="0.7 -0.7"/>', 1), "walker.xml")
+    raises(E.LimitError, load_character, p, contains=["joint 'r_ankle'", "lower end is above its upper end"])
+
+
+def test_home_keyframe_is_the_start_pose_and_armature_is_kept(tmp_path):
+    """A keyframe named 'home' (Menagerie's standing pose) is the start pose, counted from the model pose
+    as the ranges are; joint armature (a light link's rotor inertia) is part of the model."""
+    text = WALKER.replace('<joint armature="0"/>', '<joint armature="0.01"/>').replace(
+        "</actuator>", '</actuator>\n  <keyframe><key name="other" qpos="0 0 0 0 0 0 0.3 0 0"/>'
+        '<key name="home" qpos="0 0 0 -0.4 0.8 -0.2 -0.4 1.1 -0.2"/></keyframe>')
+    m = load_character(write(tmp_path, text, "walker.xml"))
+    q0 = dict(zip(m.joint_names, m.q0_joints()))
+    assert q0["r_hip"] == pytest.approx(-0.4) and q0["r_knee"] == pytest.approx(0.8)
+    assert q0["l_knee"] == pytest.approx(1.1 - 0.3)           # from the model pose: ref 0.3
+    assert any("keyframe 'home'" in w for w in m.warnings)
+    assert all(j.armature == pytest.approx(0.01) for j in m.joints)
+    assert not any("armature ignored (not part" in w for w in m.warnings)      # the root joints' is, as before
+    bad = text.replace('qpos="0 0 0 -0.4 0.8', 'qpos="0 0 0 -0.4 2.9')   # the knee outside its range
+    m = load_character(write(tmp_path, bad, "walker.xml"))
+    assert not any("keyframe" in w for w in m.warnings) and dict(zip(m.joint_names, m.q0_joints()))["r_knee"] != 2.9
+
+
+def test_a_urdf_saved_as_xml_is_read_as_a_urdf(tmp_path):
+    from tests.test_urdf_errors import joint, link, robot
+
+    p = tmp_path / "bot.xml"
+    p.write_text(robot(link("base", mass="1.0"), link("leg", mass="0.5"),
+                       joint("hip", "base", "leg", xyz="0 0 -0.1")), encoding="utf-8")
+    m = load_character(p)
+    assert m.joint_names == ("hip",) and any("is a URDF" in w for w in m.warnings)

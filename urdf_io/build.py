@@ -164,7 +164,7 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
     for name_ in overrides:
         if name_ not in {j.name for j, _, _ in moving}:
             fixed = {j.name for j in raw.joints}
-            why = "is fixed (merged); it cannot be marked" if name_ in fixed else "does not exist in the URDF"
+            why = "is fixed (merged); it cannot be marked" if name_ in fixed else "does not exist in the model file"
             raise E.CharacterFileError(cfile, f"[joints.{name_}]", f"joint '{name_}' {why}")
     for j, _, _ in moving:
         ov = overrides.get(j.name)
@@ -267,7 +267,7 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
                             origin_pos=as_vec3(To[:3, 3]), origin_rot=as_mat3(To[:3, :3]),
                             axis=as_vec3(j.axis), lower=float(lower), upper=float(upper),
                             velocity=float(velocity), effort=float(effort), damping=float(damping),
-                            kind=ov.kind))
+                            kind=ov.kind, armature=float(j.armature)))
 
     if big_effort:
         lo = min(r for _, _, r in big_effort)

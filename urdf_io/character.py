@@ -47,9 +47,23 @@ from urdf_io.urdf_reader import RawRobot, read_robot
 MODEL_SUFFIXES = (".urdf", ".xml")  # URDF, MuJoCo MJCF
 
 
+def _urdf_in_xml(path: Path) -> bool:
+    """Whether an .xml file is a URDF (its root element <robot>, no <mujoco>): read as one."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return b"<robot" in head and b"<mujoco" not in head
+
+
+def _as_mjcf(path: Path) -> bool:
+    return path.suffix.lower() == ".xml" and not _urdf_in_xml(path)
+
+
 def read_model(path: Path) -> RawRobot:
-    """A URDF, or an MJCF (.xml, compiled by MuJoCo), as a RawRobot."""
-    if path.suffix.lower() == ".xml":
+    """A URDF, or an MJCF (.xml, compiled by MuJoCo; an .xml whose root is <robot> is a URDF), as a RawRobot."""
+    if _as_mjcf(path):
         from urdf_io.mjcf_reader import read_mjcf
 
         return read_mjcf(path).raw
@@ -167,7 +181,9 @@ def load_character(character: str | Path) -> Morphology:
                                                          f"{path.name}",))
             note = (f"{sibling.name} beside {path.name} describes another model file, so it is not used "
                     f"(name it to load it)")
-        m = load_mjcf(path) if path.suffix.lower() == ".xml" else load_urdf(path)
+        m = load_mjcf(path) if _as_mjcf(path) else load_urdf(path)
+        if path.suffix.lower() == ".xml" and not _as_mjcf(path):
+            note = " ".join(filter(None, (note, f"{path.name} is a URDF (its root element is <robot>): read as one")))
         return replace(m, warnings=m.warnings + (note,)) if note else m
     return load_toml(path)
 
@@ -179,8 +195,9 @@ def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Mo
     mj = read_mjcf(path)
     guessed = contacts is None
     if guessed:
-        contacts = [ContactSpec(link=l, point=p, name=l) for l, p in mj.guessed]
+        contacts = [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed]
     return _with_guess_note(build_morphology(mj.raw, name=Path(path).stem, contacts=contacts,
+                                             initial_joints=dict(mj.start) or None,
                                              source=str(Path(path).resolve())), guessed)
 
 

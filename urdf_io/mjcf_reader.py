@@ -33,10 +33,13 @@ from urdf_io.urdf_reader import RawInertial, RawJoint, RawRobot, parse_xml
 
 @dataclass(frozen=True)
 class MJCFRobot:
-    """A RawRobot from MJCF, and the contact points guessed from its leaf bodies' geoms."""
+    """A RawRobot from MJCF, and the contact points guessed from its leaf bodies' geoms (a box foot's heel
+    and toe, named LINK_heel and LINK_toe; otherwise one point named for its link)."""
 
     raw: RawRobot
-    guessed: tuple[tuple[str, tuple[float, float, float]], ...]  # (link, point in the link frame, m)
+    guessed: tuple[tuple[str, str, tuple[float, float, float]], ...]  # (name, link, point in the link frame, m)
+    start: tuple[tuple[str, float], ...] = ()   # (joint, rad or m) of the keyframe named "home" (or the one)
+    start_key: str = ""                          # that keyframe's name
 
 
 def _mujoco(file: str):
@@ -53,6 +56,18 @@ def _quat_mat(q) -> np.ndarray:
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _heading(R: np.ndarray) -> float:
+    """The yaw (rad) of a body frame ``R`` (in world): where its x axis points in the ground plane; 0 when
+    that axis is near vertical (a model turned to stand up, whose forward is not its x axis)."""
+    x = R[:, 0]
+    return math.atan2(float(x[1]), float(x[0])) if math.hypot(x[0], x[1]) > 0.5 else 0.0
 
 
 def _T(pos=(0.0, 0.0, 0.0), rot=None) -> np.ndarray:
@@ -77,6 +92,7 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
     tag = etree.QName(root).localname if isinstance(root.tag, str) else str(root.tag)
     if tag != "mujoco":
         raise E.URDFStructureError(file, f"<{tag}>", "the root element of an MJCF file must be <mujoco>")
+    _refuse_nan(root, file, p.parent)
     mujoco = _mujoco(file)
     try:
         model = mujoco.MjModel.from_xml_path(str(p))
@@ -90,6 +106,40 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
 
         mj = replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + (trap,)))
     return mj
+
+
+def _refuse_nan(root, file: str, folder: Path, seen: set | None = None) -> None:
+    """A NaN in any number of the file or the files it includes, named by element and line: MuJoCo's
+    compiler takes it with a warning that names nothing (a NaN mass became a mass from the density, a
+    NaN range no limit, a NaN gear a NaN effort)."""
+    seen = set() if seen is None else seen
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        tag = etree.QName(el).localname
+        for key, value in el.attrib.items():
+            tokens = value.split()
+            if tokens and any(t.lower().lstrip("+-") == "nan" for t in tokens) and all(
+                    t.lower().lstrip("+-") == "nan" or _is_number(t) for t in tokens):
+                label = f"<{tag}{' name=' + repr(el.get('name')) if el.get('name') else ''}> line {el.sourceline}"
+                raise E.NotANumberError(file, label, f"{key}=\"{value}\": NaN is not a number a model can have")
+        if tag == "include" and el.get("file"):
+            inc = (folder / el.get("file")).resolve()
+            if inc not in seen and inc.is_file():
+                seen.add(inc)
+                try:
+                    sub = parse_xml(inc.read_bytes(), str(inc))
+                except (OSError, E.MorphologyError):
+                    continue                     # MuJoCo's compiler says what is wrong with it
+                _refuse_nan(sub, str(inc), folder, seen)
+
+
+def _is_number(t: str) -> bool:
+    try:
+        float(t)
+    except ValueError:
+        return False
+    return True
 
 
 def _degree_trap(root, model, mujoco) -> str:
@@ -219,8 +269,15 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
     links: dict[str, RawInertial | None] = {}
     order: list[str] = []
     joints: list[RawJoint] = []
-    offset: dict[int, np.ndarray] = {rb: _T(anchor) @ _T(rot=R_root.T)}  # link frame in the MuJoCo body frame
-    ignored: dict[str, list[str]] = {"armature": [], "stiffness": [], "frictionloss": []}
+    # the base frame: the root's, turned to world axes, but for a free root keeping the heading the file
+    # gives it in the world (Menagerie's ANYmal C stands turned 180 degrees: planned in world axes, it
+    # walked backwards); the plan then moves along the robot's own forward direction
+    yaw = _heading(R_root) if types in ([FREE], []) else 0.0
+    if abs(yaw) > 1e-9:
+        notes.append(f"root body '{bnames[rb]}' is turned {math.degrees(yaw):+.0f} degrees about the vertical in "
+                     "the file's world: planned along its own x axis")
+    offset: dict[int, np.ndarray] = {rb: _T(anchor) @ _T(rot=R_root.T @ _rot_z(yaw))}  # link frame in the body frame
+    ignored: dict[str, list[str]] = {"stiffness": [], "frictionloss": []}
     shifted = []
     for b in subtree(rb):
         bname = bnames[b]
@@ -249,11 +306,42 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
         if names:
             notes.append(f"joint {what} ignored (not part of the model): {', '.join(names)}")
     if shifted:
-        notes.append(f"joint ref: angles count from the model pose, ranges shifted by -ref: {', '.join(shifted)}")
+        notes.append(f"joint ref: angles count from the model pose, so the ranges move by minus the ref (rad or m): "
+                     f"{', '.join(shifted)}")
     # keep bodies in topological order with the intermediate frames before their body
+    free = [jt.name for jt in joints if jt.type == "continuous"]
+    if free:
+        notes.append(f"{len(free)} hinge joint(s) without a range, planned as turning freely: {', '.join(free[:6])}"
+                     f"{', ...' if len(free) > 6 else ''} (give the real stops: range=\"lo hi\" in the file, or "
+                     "[joints.NAME] lower = ..., upper = ... in a character file)")
+    start, key, k = _home(model, {jt.name: jt for jt in joints}, jnames)
+    if key:
+        notes.append(f"start pose from keyframe '{key}' (contacts guessed in that pose)")
     raw = RawRobot(name=name, file=file, links=links, link_order=tuple(order), joints=tuple(joints),
                    root=bnames[rb], notes=tuple(notes))
-    return MJCFRobot(raw=raw, guessed=tuple(_guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree)))
+    return MJCFRobot(raw=raw, guessed=tuple(_guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree, k)),
+                     start=start, start_key=key)
+
+
+def _home(model, moving: dict, jnames: list[str]) -> tuple[tuple[tuple[str, float], ...], str, int | None]:
+    """The joint angles (counted from the model pose, as the ranges are) of the keyframe named 'home', or
+    of the file's only keyframe, its name and index; nothing when there is none or one joint of it is
+    outside its range."""
+    names = [model.key(i).name for i in range(model.nkey)]
+    k = names.index("home") if "home" in names else (0 if model.nkey == 1 else None)
+    if k is None:
+        return (), "", None
+    out = []
+    for j, name in enumerate(jnames):
+        jt = moving.get(name)
+        if jt is None or jt.type not in ("revolute", "continuous", "prismatic"):
+            continue
+        adr = int(model.jnt_qposadr[j])
+        v = float(model.key_qpos[k, adr]) - float(model.qpos0[adr])
+        if (jt.lower is not None and v < jt.lower - 1e-9) or (jt.upper is not None and v > jt.upper + 1e-9):
+            return (), "", None
+        out.append((name, v))
+    return tuple(out), names[k] or f"key{k}", k
 
 
 def _fixed(name: str, parent: str, child: str, origin: np.ndarray) -> RawJoint:
@@ -267,19 +355,23 @@ def _moving(model, mujoco, j: int, name: str, parent: str, child: str, origin, e
     axis = np.asarray(model.jnt_axis[j], dtype=float)
     dof = int(model.jnt_dofadr[j])
     ref = float(model.qpos0[model.jnt_qposadr[j]])
-    for what, arr in (("armature", model.dof_armature[dof]), ("stiffness", model.jnt_stiffness[j]),
-                      ("frictionloss", model.dof_frictionloss[dof])):
+    for what, arr in (("stiffness", model.jnt_stiffness[j]), ("frictionloss", model.dof_frictionloss[dof])):
         if float(arr) != 0.0:
             ignored[what].append(name)
     lower = upper = None
+    lo, hi = (float(v) for v in model.jnt_range[j])
+    if not model.jnt_limited[j] and lo > hi:
+        # autolimits reads an inverted range as none at all, and the joint would turn freely
+        raise E.LimitError(file, f"joint '{name}'", f"range=\"{lo:g} {hi:g}\": its lower end is above its upper end")
     if model.jnt_limited[j]:
-        lower, upper = (float(v) - ref for v in model.jnt_range[j])
+        lower, upper = lo - ref, hi - ref
     if ref != 0.0:
-        shifted.append(f"{name} ({ref:+.4g})")
+        shifted.append(f"{name} by {-ref:+.4g}")
     damping = float(model.dof_damping[dof])
     return RawJoint(name=name, type="prismatic" if slide else ("revolute" if model.jnt_limited[j] else "continuous"),
                     parent=parent, child=child, origin=origin, axis=axis / np.linalg.norm(axis),
-                    lower=lower, upper=upper, velocity=None, effort=effort, damping=damping, mimic=False)
+                    lower=lower, upper=upper, velocity=None, effort=effort, damping=damping, mimic=False,
+                    armature=float(model.dof_armature[dof]))
 
 
 def _inertial(model, b: int, offset: np.ndarray) -> RawInertial | None:
@@ -313,10 +405,13 @@ def _lowest_points(model, mujoco, data, g: int) -> list[np.ndarray]:
     return [p - float(model.geom_rbound[g]) * down]
 
 
-def _guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree):
+def _guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree, key: int | None = None):
     """Leaf bodies below the root: the lowest point of their geoms (collision geoms where they have
-    any), kept where it is within a quarter of the way from the lowest such point up to the COM."""
+    any), kept where it is within a quarter of the way from the lowest such point up to the COM; at the
+    model pose, or at keyframe ``key``'s (the start pose)."""
     data = mujoco.MjData(model)
+    if key is not None:
+        data.qpos[:] = model.key_qpos[key]
     mujoco.mj_forward(model, data)
     cands = []
     for b in subtree(rb):
@@ -324,21 +419,47 @@ def _guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree):
             continue
         geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == b]
         solid = [g for g in geoms if model.geom_contype[g] or model.geom_conaffinity[g]]
-        pts = [pt for g in (solid or geoms) for pt in _lowest_points(model, mujoco, data, g)]
+        pts = [(pt, g) for g in (solid or geoms) for pt in _lowest_points(model, mujoco, data, g)
+               if np.all(np.isfinite(pt))]
         if not pts:
             continue
         body_pos = data.xpos[b]
-        low = min(pt[2] for pt in pts)
+        low = min(pt[2] for pt, _ in pts)
         # ties (a horizontal capsule): the point farthest from the body's own frame, the limb's end
-        pt = max((q for q in pts if q[2] <= low + 1e-9 * max(1.0, abs(low))), key=lambda q: float(np.linalg.norm(q - body_pos)))
+        pt, g = max(((q, g) for q, g in pts if q[2] <= low + 1e-9 * max(1.0, abs(low))),
+                    key=lambda qg: float(np.linalg.norm(qg[0] - body_pos)))
         Tw = _T(data.xpos[b], data.xmat[b].reshape(3, 3)) @ offset[b]
-        local = np.linalg.inv(Tw) @ np.append(pt, 1.0)
-        cands.append((bnames[b], tuple(float(x) for x in local[:3]), float(pt[2])))
+        sole = _sole(model, mujoco, data, g)
+        named = [(f"{bnames[b]}_heel", sole[0]), (f"{bnames[b]}_toe", sole[1])] if sole else [(bnames[b], pt)]
+        for name, q in named:
+            local = np.linalg.inv(Tw) @ np.append(q, 1.0)
+            cands.append((name, bnames[b], tuple(float(x) for x in local[:3]), float(q[2])))
     if not cands:
         return []
     z_com = float(data.subtree_com[rb][2])
-    z_min = min(c[2] for c in cands)
+    z_min = min(c[3] for c in cands)
     if z_min >= z_com - 1e-6:
         return []
     limit = z_min + 0.25 * (z_com - z_min)
-    return [(l, p) for l, p, z in cands if z <= limit]
+    return [(n, l, p) for n, l, p, z in cands if z <= limit]
+
+
+def _sole(model, mujoco, data, g: int):
+    """For a box foot (geom ``g``): the mid-points of the back and front edges of its face that looks most
+    downward, in world coordinates (heel, toe along the world's x): a flat foot stands on both, and
+    one corner, picked by a tie, stood a biped on the inner toe of one foot and the outer of the other.
+    None for other shapes, or a box that is no longer than it is wide along x."""
+    if int(model.geom_type[g]) != int(mujoco.mjtGeom.mjGEOM_BOX):
+        return None
+    R = data.geom_xmat[g].reshape(3, 3)
+    size = np.asarray(model.geom_size[g], dtype=float)
+    c = data.geom_xpos[g]
+    down = int(np.argmax(np.abs(R[2, :])))             # the box axis closest to vertical
+    sgn = -np.sign(R[2, down]) or -1.0
+    face = c + R[:, down] * size[down] * sgn           # centre of the face that looks down
+    others = [i for i in range(3) if i != down]
+    along = max(others, key=lambda i: abs(R[0, i]) * size[i])     # the face's axis most along world x
+    if size[along] <= size[[i for i in others if i != along][0]]:
+        return None
+    half = R[:, along] * size[along] * (1.0 if R[0, along] >= 0 else -1.0)
+    return face - half, face + half

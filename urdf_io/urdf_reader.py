@@ -43,6 +43,7 @@ class RawJoint:
     effort: float | None
     damping: float
     mimic: bool
+    armature: float = 0.0   # kg m^2 (kg for a slide): reflected rotor inertia, from MJCF (URDF has none)
 
 
 @dataclass(frozen=True)
