@@ -374,9 +374,17 @@ def test_toml_urdf_missing_on_disk(tmp_path):
     raises(E.CharacterFileError, load_toml, t, contains=(t, "nowhere.urdf"))
 
 
-def test_toml_without_contacts(tmp_path):
-    t = character(tmp_path, "")
-    raises(E.CharacterFileError, load_toml, t, contains=(t, "contacts"))
+def test_toml_without_contacts_guesses_them_and_an_empty_list_is_refused(tmp_path):
+    """A character file that only sets limits (as the placeholder warnings advise) gets its contacts
+    guessed as the bare model file does, and says so; an explicit empty list is refused."""
+    t = character(tmp_path, "[joints.hip]\nlower = -1.0\nupper = 1.0\n")
+    m = load_toml(t)
+    assert [c.body for c in m.contacts] == ["leg"] and m.joints[0].lower == -1.0
+    assert any("no [[contacts]] in the character file: contacts guessed at" in w for w in m.warnings)
+    t = character(tmp_path, "contacts = []\n")
+    raises(E.CharacterFileError, load_toml, t, contains=(t, "contacts", "at least one"))
+    t = character(tmp_path, "contacts = 3\n")
+    raises(E.CharacterFileError, load_toml, t, contains=(t, "contacts", "[[contacts]] tables"))
 
 
 @pytest.mark.parametrize("toml,element", [

@@ -1,9 +1,11 @@
 """Character files (NAME.toml beside a URDF or an MJCF) and the one entry point: ``load_character``.
 
-Schema (every key optional except ``urdf`` or ``mjcf``, and ``contacts``)::
+Schema (every key optional except ``urdf`` or ``mjcf``; without ``contacts`` they are guessed as for the
+bare model file, and an MJCF's 'home' keyframe is the start pose unless ``[initial]`` gives one)::
 
     urdf = "finger_runner.urdf"          # relative to the .toml; or mjcf = "hopper.xml" (MuJoCo MJCF;
-                                         # urdf = "hopper.xml" works too: an .xml is read as MJCF)
+                                         # urdf = "hopper.xml" works too: an .xml is read as MJCF,
+                                         # or as a URDF when its root element is <robot>)
     name = "finger_runner"
     [[contacts]]
     link = "left_tip"                    # a URDF link (may be one a fixed joint attaches)
@@ -201,13 +203,13 @@ def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Mo
                                              source=str(Path(path).resolve())), guessed)
 
 
-def _with_guess_note(m: Morphology, guessed: bool) -> Morphology:
+def _with_guess_note(m: Morphology, guessed: bool, why: str = "no character file") -> Morphology:
     if not guessed:
         return m
     from dataclasses import replace
 
-    w = (f"no character file: contacts guessed at {', '.join(c.name for c in m.contacts)}" if m.contacts else
-         "no character file and no leaf link below the base: no contacts (write a NAME.toml beside it)")
+    w = (f"{why}: contacts guessed at {', '.join(c.name for c in m.contacts)}" if m.contacts else
+         f"{why} and no leaf link below the base: no contacts (write a NAME.toml beside it)")
     return replace(m, warnings=m.warnings + (w,))
 
 
@@ -337,10 +339,12 @@ def load_toml(path: str | Path) -> Morphology:
         raise E.CharacterFileError(file, key, f"'{doc[key]}' does not exist ({urdf_path})")
     if key == "mjcf" and urdf_path.suffix.lower() != ".xml":
         raise E.CharacterFileError(file, key, f"'{doc[key]}' is not an MJCF .xml file")
-    if "contacts" not in doc or not isinstance(doc["contacts"], list):
-        raise E.CharacterFileError(file, "contacts", "at least one [[contacts]] table (link = ..., point = [x, y, z]) is required")
+    guess = "contacts" not in doc        # guessed as for the bare model file, and said so
+    if not guess and not isinstance(doc["contacts"], list):
+        raise E.CharacterFileError(file, "contacts", "must be [[contacts]] tables (link = ..., point = [x, y, z]); "
+                                   "leave them out to have them guessed")
     contacts = []
-    for i, c in enumerate(doc["contacts"]):
+    for i, c in enumerate(doc.get("contacts", [])):
         where = f"contacts[{i}]"
         if not isinstance(c, dict):
             raise E.CharacterFileError(file, where, f"must be a table with link and point, not {c!r}")
@@ -355,8 +359,9 @@ def load_toml(path: str | Path) -> Morphology:
         if not isinstance(cname, str) or not cname:
             raise E.CharacterFileError(file, where + ".name", f"{cname!r} is not a non-empty string")
         contacts.append(ContactSpec(link=c["link"], point=pt, name=cname))
-    if not contacts:
-        raise E.CharacterFileError(file, "contacts", "at least one contact is required")
+    if not contacts and not guess:
+        raise E.CharacterFileError(file, "contacts", "at least one contact is required (leave the key out to "
+                                   "have them guessed)")
     overrides = {}
     joints = doc.get("joints", {})
     if not isinstance(joints, dict):
@@ -425,11 +430,28 @@ def load_toml(path: str | Path) -> Morphology:
             if k == "load_share" and pk[k] > 1:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 1 (the share of an equal split "
                                            "of the body weight each contact carries)")
-    raw = read_model(urdf_path)
+    if _as_mjcf(urdf_path):
+        from urdf_io.mjcf_reader import read_mjcf
+
+        mj = read_mjcf(urdf_path)
+        raw, guessed = mj.raw, [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed]
+        if init_joints:       # the file's start pose, not the keyframe's
+            from dataclasses import replace
+
+            raw = replace(raw, notes=tuple(n for n in raw.notes if not n.startswith("start pose from keyframe")))
+        else:
+            init_joints = dict(mj.start)
+    else:
+        raw = read_robot(urdf_path)
+        guessed = guess_contacts(raw) if guess else []
+    if guess:
+        contacts = guessed
     name = doc.get("name", path.stem)
     if "name" in doc and not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", name) and ".." not in name):
         raise E.CharacterFileError(file, "name", f"{name!r} must be a plain name (letters, digits, '_', '-', '.'; "
                                    "no path separators): it names the output folder runs/NAME")
-    return build_morphology(raw, name=str(name), contacts=contacts, overrides=overrides,
-                            initial_joints=init_joints, initial_base_height=base_h, initial_base_pitch=base_p,
-                            planning=PlanningDefaults(**pk), source=str(path.resolve()), character_file=file)
+    return _with_guess_note(build_morphology(raw, name=str(name), contacts=contacts, overrides=overrides,
+                                             initial_joints=init_joints, initial_base_height=base_h,
+                                             initial_base_pitch=base_p, planning=PlanningDefaults(**pk),
+                                             source=str(path.resolve()), character_file=file), guess,
+                            "no [[contacts]] in the character file")
