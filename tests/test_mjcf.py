@@ -415,3 +415,29 @@ def test_a_urdf_saved_as_xml_is_read_as_a_urdf(tmp_path):
                        joint("hip", "base", "leg", xyz="0 0 -0.1")), encoding="utf-8")
     m = load_character(p)
     assert m.joint_names == ("hip",) and any("is a URDF" in w for w in m.warnings)
+
+
+def test_lfs_pointer_meshes_and_a_nan_in_an_include_are_named(tmp_path):
+    """A repository cloned without `git lfs` leaves pointer files where the meshes are, and MuJoCo says
+    'at least 4 vertices required': the message says which files are pointers. A NaN in an included file
+    is refused by its file, element and line."""
+    (tmp_path / "assets").mkdir()
+    (tmp_path / "assets" / "foot.obj").write_text("version https://git-lfs.github.com/spec/v1\noid sha256:0\nsize 9\n")
+    body = WALKER.replace('<compiler angle="radian"/>', '<compiler angle="radian" meshdir="assets"/>\n'
+                          '  <asset><mesh name="foot" file="foot.obj"/></asset>').replace(
+        '<geom type="box" pos="0.04 0 -0.02" size="0.07 0.03 0.015"/>',
+        '<geom type="box" pos="0.04 0 -0.02" size="0.07 0.03 0.015"/><geom type="mesh" mesh="foot" contype="0" '
+        'conaffinity="0"/>', 1)
+    p = write(tmp_path, body, "robot.xml")
+    scene = write(tmp_path, '<mujoco model="scene"><include file="robot.xml"/></mujoco>', "scene.xml")
+    for f in (p, scene):
+        raises(E.MJCFCompileError, load_character, f, contains=["Git LFS pointers", "foot.obj", "git lfs pull"])
+    write(tmp_path, WALKER.replace('<body name="r_leg" pos="0 0 -0.3">', '<body name="r_leg" pos="0 nan -0.3">'),
+          "robot.xml")
+    raises(E.NotANumberError, load_character, scene, contains=["robot.xml", "<body name='r_leg'>", "pos="])
+
+
+def test_joints_no_actuator_drives_are_named(tmp_path):
+    m = load_character(write(tmp_path, WALKER.replace('<motor joint="r_ankle" gear="20" ctrlrange="-1 1"/>', ''),
+                             "walker.xml"))
+    assert any("no actuator of the file drives" in w and "r_ankle" in w and "l_ankle" not in w for w in m.warnings)

@@ -98,7 +98,7 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
         model = mujoco.MjModel.from_xml_path(str(p))
     except Exception as e:  # MuJoCo's compiler: ValueError with its own message
         msg = " ".join(str(e).split()) or type(e).__name__
-        raise E.MJCFCompileError(file, "mujoco", f"MuJoCo could not compile it: {msg}") from None
+        raise E.MJCFCompileError(file, "mujoco", f"MuJoCo could not compile it: {msg}{_asset_hint(root, p.parent)}") from None
     mj = _convert(model, mujoco, file, root.get("model") or p.stem)
     trap = _degree_trap(root, model, mujoco)
     if trap:
@@ -108,30 +108,73 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
     return mj
 
 
-def _refuse_nan(root, file: str, folder: Path, seen: set | None = None) -> None:
+def _documents(root, file: str, folder: Path):
+    """(root element, file name) of the file and of each file it includes, recursively (once each; those
+    that cannot be read or parsed are left to MuJoCo's compiler to report)."""
+    todo, seen = [(root, file)], set()
+    while todo:
+        el, name = todo.pop()
+        yield el, name
+        for inc in el.iter("include"):
+            f = (folder / inc.get("file", "")).resolve()
+            if inc.get("file") and f not in seen and f.is_file():
+                seen.add(f)
+                try:
+                    todo.append((parse_xml(f.read_bytes(), str(f)), str(f)))
+                except (OSError, E.MorphologyError):
+                    continue
+
+
+def _refuse_nan(root, file: str, folder: Path) -> None:
     """A NaN in any number of the file or the files it includes, named by element and line: MuJoCo's
     compiler takes it with a warning that names nothing (a NaN mass became a mass from the density, a
     NaN range no limit, a NaN gear a NaN effort)."""
-    seen = set() if seen is None else seen
-    for el in root.iter():
-        if not isinstance(el.tag, str):
-            continue
-        tag = etree.QName(el).localname
-        for key, value in el.attrib.items():
-            tokens = value.split()
-            if tokens and any(t.lower().lstrip("+-") == "nan" for t in tokens) and all(
-                    t.lower().lstrip("+-") == "nan" or _is_number(t) for t in tokens):
-                label = f"<{tag}{' name=' + repr(el.get('name')) if el.get('name') else ''}> line {el.sourceline}"
-                raise E.NotANumberError(file, label, f"{key}=\"{value}\": NaN is not a number a model can have")
-        if tag == "include" and el.get("file"):
-            inc = (folder / el.get("file")).resolve()
-            if inc not in seen and inc.is_file():
-                seen.add(inc)
-                try:
-                    sub = parse_xml(inc.read_bytes(), str(inc))
-                except (OSError, E.MorphologyError):
-                    continue                     # MuJoCo's compiler says what is wrong with it
-                _refuse_nan(sub, str(inc), folder, seen)
+    for doc, name in _documents(root, file, folder):
+        for el in doc.iter():
+            if not isinstance(el.tag, str):
+                continue
+            tag = etree.QName(el).localname
+            for key, value in el.attrib.items():
+                tokens = value.split()
+                if tokens and any(t.lower().lstrip("+-") == "nan" for t in tokens) and all(
+                        t.lower().lstrip("+-") == "nan" or _is_number(t) for t in tokens):
+                    label = f"<{tag}{' name=' + repr(el.get('name')) if el.get('name') else ''}> line {el.sourceline}"
+                    raise E.NotANumberError(name, label, f"{key}=\"{value}\": NaN is not a number a model can have")
+
+
+LFS_POINTER = b"version https://git-lfs"
+
+
+def _asset_hint(root, folder: Path) -> str:
+    """Why a file's meshes, height fields or textures may not load: those missing, and those that are Git LFS
+    pointers (a repository cloned without `git lfs`; MuJoCo then reports 'at least 4 vertices required'
+    or an STL face count, naming no LFS)."""
+    docs = [d for d, _ in _documents(root, "", folder)]
+    comp = next((c for d in docs for c in d.iter("compiler")), None)
+    dirs = {"mesh": "meshdir", "skin": "meshdir", "hfield": "assetdir", "texture": "texturedir"}
+    missing, pointers = [], []
+    for tag, key in dirs.items():
+        for el in (e for d in docs for e in d.iter(tag)):
+            if not el.get("file"):
+                continue
+            sub = (comp.get(key) or comp.get("assetdir") or "") if comp is not None else ""
+            f = folder / sub / el.get("file")
+            if not f.is_file():
+                missing.append(el.get("file"))
+                continue
+            try:
+                with open(f, "rb") as fh:
+                    if fh.read(len(LFS_POINTER)) == LFS_POINTER:
+                        pointers.append(el.get("file"))
+            except OSError:
+                missing.append(el.get("file"))
+    out = ""
+    if pointers:
+        out += (f"; {len(pointers)} asset file(s) are Git LFS pointers, not the data ({', '.join(pointers[:3])}"
+                f"{', ...' if len(pointers) > 3 else ''}): fetch them with `git lfs pull` in their repository")
+    if missing:
+        out += f"; {len(missing)} asset file(s) are missing ({', '.join(missing[:3])}{', ...' if len(missing) > 3 else ''})"
+    return out
 
 
 def _is_number(t: str) -> bool:
@@ -309,6 +352,13 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
         notes.append(f"joint ref: angles count from the model pose, so the ranges move by minus the ref (rad or m): "
                      f"{', '.join(shifted)}")
     # keep bodies in topological order with the intermediate frames before their body
+    driven = {int(model.actuator_trnid[a, 0]) for a in range(model.nu)
+              if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
+    undriven = [jnames[j] for j in range(model.njnt) if j not in root_joints and j not in driven
+                and int(model.jnt_type[j]) in (HINGE, SLIDE) and not model.jnt_actfrclimited[j]]
+    if model.nu and undriven:
+        notes.append(f"{len(undriven)} joint(s) no actuator of the file drives, planned as if driven (a passive or "
+                     f"spring joint is not modelled as one): {', '.join(undriven[:6])}{', ...' if len(undriven) > 6 else ''}")
     free = [jt.name for jt in joints if jt.type == "continuous"]
     if free:
         notes.append(f"{len(free)} hinge joint(s) without a range, planned as turning freely: {', '.join(free[:6])}"
