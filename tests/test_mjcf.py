@@ -441,3 +441,10 @@ def test_joints_no_actuator_drives_are_named(tmp_path):
     m = load_character(write(tmp_path, WALKER.replace('<motor joint="r_ankle" gear="20" ctrlrange="-1 1"/>', ''),
                              "walker.xml"))
     assert any("no actuator of the file drives" in w and "r_ankle" in w and "l_ankle" not in w for w in m.warnings)
+
+
+def test_a_ranged_planar_root_says_its_range_is_not_kept(tmp_path):
+    m = load_character(write(tmp_path, WALKER.replace('<joint name="rootz" type="slide" axis="0 0 1"/>',
+                                                      '<joint name="rootz" type="slide" axis="0 0 1" range="-0.1 0.1"/>'),
+                             "walker.xml"))
+    assert any("range of root joint(s) rootz ignored" in w for w in m.warnings)

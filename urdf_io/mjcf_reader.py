@@ -306,6 +306,10 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
         anchor = np.asarray(model.jnt_pos[root_joints[2]], dtype=float)
         notes.append(f"planar root joints {', '.join(jnames[j] for j in root_joints)} of body '{bnames[rb]}': "
                      "the floating base (sagittal plans move it in x, z and pitch as they do)")
+        ranged = [jnames[j] for j in root_joints if model.jnt_limited[j]]
+        if ranged:
+            notes.append(f"the range of root joint(s) {', '.join(ranged)} ignored (the base moves freely; "
+                         "--height-band bounds its height)")
 
     # --- the tree -----------------------------------------------------------------------------
     effort = _effort_limits(model, mujoco, jnames)
