@@ -94,12 +94,23 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
         raise E.URDFStructureError(file, f"<{tag}>", "the root element of an MJCF file must be <mujoco>")
     _refuse_nan(root, file, p.parent)
     mujoco = _mujoco(file)
+    said: list[str] = []
+    old = mujoco.get_mju_user_warning()
+    # the compiler's warnings become notes on the model, not lines on stderr and a MUJOCO_LOG.TXT in the
+    # user's folder (the callback is MuJoCo's process-wide one: put back as found)
+    mujoco.set_mju_user_warning(lambda msg: said.append(" ".join(str(msg).split())))
     try:
         model = mujoco.MjModel.from_xml_path(str(p))
     except Exception as e:  # MuJoCo's compiler: ValueError with its own message
         msg = " ".join(str(e).split()) or type(e).__name__
         raise E.MJCFCompileError(file, "mujoco", f"MuJoCo could not compile it: {msg}{_asset_hint(root, p.parent)}") from None
+    finally:
+        mujoco.set_mju_user_warning(old)
     mj = _convert(model, mujoco, file, root.get("model") or p.stem)
+    if said:
+        from dataclasses import replace
+
+        mj = replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + tuple(f"MuJoCo's compiler: {w}" for w in said)))
     trap = _degree_trap(root, model, mujoco)
     if trap:
         from dataclasses import replace
