@@ -152,7 +152,7 @@ def _replay_lines(rep, title: str) -> list[str]:
     ground = f", contact time constant {used * 1e3:g} ms" if asked or used != soft else ""
     if used != soft:    # MuJoCo's solref safety rule: at least twice the physics step
         ground += f" ({'asked' if asked else 'the default'} {soft * 1e3:g} ms; MuJoCo's least at this step)"
-    return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:g} ms, mu {rep.settings.mu:g}{ground}):",
+    return [f"{title} ({rep.control_detail}; step {rep.settings.dt * 1e3:.3g} ms, mu {rep.settings.mu:g}{ground}):",
             f"  distance            {rep.distance:8.3f} m of {rep.planned_distance:.3f} m planned "
             f"({100 * rep.distance_ratio:.1f}%)",
             f"  base position error max {s['max_base_error_m']:.3f} m; over time "
@@ -186,7 +186,7 @@ def format_verify(v, note: str = "") -> str:
     loc = v.local.summary()
     if loc["segments"]:
         b, j = loc["base_error_per_L"], loc["joint_error"]
-        lines += [f"MuJoCo local replays, {loc['control']}: {loc['segments']} of {loc['horizon_s']:g} s, each from the "
+        lines += [f"MuJoCo local replays, {loc['control']}: {loc['segments']} of {loc['horizon_s']:.3g} s, each from the "
                   "plan's own state (separates the plan's errors from the gait's open-loop instability):",
                   f"  base error / L      median {b['median']:.3f}, 90% {b['p90']:.3f}, max {b['max']:.3f} "
                   f"(the base moved {loc['base_moved_per_L']['median']:.3f} L per replay)",
