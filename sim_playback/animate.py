@@ -199,13 +199,22 @@ def _render(fig) -> np.ndarray:
 
 
 class _Progress:
-    """A one-line progress bar on stderr."""
+    """A one-line progress bar on stderr; where stderr is not a terminal (a log file), a line at each
+    tenth of the way instead of one carriage-return update per frame."""
 
     def __init__(self, total: int, label: str, enabled: bool):
         self.total, self.label, self.enabled = total, label, enabled
+        self.tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
+        self.tenth = -1
 
     def __call__(self, done: int) -> None:
         if not self.enabled:
+            return
+        if not self.tty:
+            tenth = int(10 * done / max(self.total, 1))
+            if tenth > self.tenth:
+                self.tenth = tenth
+                sys.stderr.write(f"{self.label}: {done}/{self.total} frames\n")
             return
         w = 30
         k = int(w * done / max(self.total, 1))

@@ -256,3 +256,15 @@ def test_a_replay_that_overshoots_does_not_reach(plan_dir):
     assert rep.reaches
     assert not replace(rep, distance=1.5 * rep.planned_distance).reaches
     assert not replace(rep, distance=0.5 * rep.planned_distance).reaches
+
+
+def test_the_progress_bar_writes_tenths_to_a_log_not_a_line_per_frame(capsys):
+    """Where stderr is a file (a log, CI), the bar writes a line at each tenth of the way, not a carriage
+    return per frame."""
+    from sim_playback.animate import _Progress
+
+    bar = _Progress(200, "rendering x.gif", True)
+    for k in range(201):
+        bar(k)
+    err = capsys.readouterr().err
+    assert "\r" not in err and err.count("\n") == 11 and err.splitlines()[-1] == "rendering x.gif: 200/200 frames"
