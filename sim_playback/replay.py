@@ -948,6 +948,9 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     heavier = mass_mismatch(traj, morph)
     checks = [Check("model", not heavier, heavier)] if heavier else []
     checks += [_plan_check(report, integrator)]
+    held = _held_check(report)
+    if held is not None:
+        checks.append(held)
     checks += [
         Check("residuals", not bad, "all within tolerance" if not bad else
               "out of tolerance: " + ", ".join(f"{k} = {res.to_dict()[k]:.3g}" for k in bad)),
@@ -973,6 +976,29 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     checks += [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
                         local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
+
+
+def _held_check(report: dict | None) -> Check | None:
+    """The joints a sagittal plan held still, from report.json: the replays weld them, so only the plan's
+    full 3D inverse dynamics says whether each can hold (a plan that needs more than a joint's limit to
+    stay in its plane is not one the robot can follow). None when the plan held no joint."""
+    held = (report or {}).get("held_joints") or {}
+    joints = held.get("joints") or {}
+    if not joints:
+        return None
+    over = [n for n, j in joints.items() if j.get("over_limit")]
+    if not over:
+        worst = max(joints.items(), key=lambda kv: kv[1].get("peak_abs_torque_Nm", 0.0))
+        return Check("held", True, f"{len(joints)} joint(s) held out of the plane (welded in the replays), each within "
+                     f"its limit by the plan's 3D inverse dynamics; largest {worst[0]} {worst[1]['peak_abs_torque_Nm']:.3g}")
+    parts = []
+    for n in over[:4]:
+        j = joints[n]
+        lim = j.get("effort_limit_Nm")
+        parts.append(f"{n} {j['peak_abs_torque_Nm']:.3g}" + (f" of {lim:.3g}" if lim else ""))
+    return Check("held", False, f"holding {', '.join(parts)}{' ...' if len(over) > 4 else ''} (N m) still needs more "
+                 "than its limit, by the plan's 3D inverse dynamics (the replays weld held joints, so they cannot show "
+                 "it): plan in 3d (--plane 3d), or give the joint its real limit")
 
 
 def _plan_check(report: dict | None, integrator: str) -> Check:

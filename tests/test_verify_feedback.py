@@ -398,3 +398,17 @@ def test_a_replay_that_mujoco_resets_is_a_fall_not_a_restart(case):
     wild = replay(traj, morph, ReplaySettings(control="open-loop", torque_scale=1e7, clip_effort=False), length=L)
     assert wild.fell and "went unstable" in wild.fell_reason and wild.fell_at < traj.t[-1]
     assert np.all(np.diff(wild.t) > 0) and wild.t[-1] <= wild.fell_at + 1e-3
+
+
+def test_held_joints_over_their_limit_fail_verify():
+    """The replays weld the joints a sagittal plan held, so only the plan's 3D inverse dynamics can say a
+    joint cannot hold: over its limit the plan does not verify (a Berkeley Humanoid plan needed 5.04 of a
+    5 N m ankle and verified); within, a passing line; no held joint, no line."""
+    from sim_playback.replay import _held_check
+
+    j = {"held_at": 0.0, "peak_abs_torque_Nm": 5.04, "effort_limit_Nm": 5.0, "peak_ratio": 1.008, "over_limit": True}
+    c = _held_check({"held_joints": {"joints": {"LL_FAA": j, "LR_FAA": dict(j, over_limit=False, peak_abs_torque_Nm=2.0)}}})
+    assert c.gate and not c.ok and "LL_FAA 5.04 of 5" in c.detail and "LR_FAA" not in c.detail
+    c = _held_check({"held_joints": {"joints": {"LR_FAA": dict(j, over_limit=False, peak_abs_torque_Nm=2.0)}}})
+    assert c.ok and "LR_FAA 2" in c.detail
+    assert _held_check({"held_joints": {"joints": {}}}) is None and _held_check(None) is None
