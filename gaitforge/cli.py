@@ -83,15 +83,15 @@ def _exit_now(code: int) -> None:
 
 def _main(argv: list[str] | None) -> int:
     try:
-        mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too
-        parser = build_parser(mods)
+        mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too,
+        parser = build_parser(mods)     # and while the arguments are parsed (a cold start's 0.3 s SIGTERM
+        args = parser.parse_args(argv)  # landed in argparse: a traceback and -2)
+        errors: list[tuple[type[BaseException], int]] = []
+        for m in mods:
+            errors.extend(getattr(m, "ERRORS", []))
     except KeyboardInterrupt:
         print("gaitforge: interrupted", file=sys.stderr)
         _exit_now(exitcodes.INTERRUPTED)
-    args = parser.parse_args(argv)
-    errors: list[tuple[type[BaseException], int]] = []
-    for m in mods:
-        errors.extend(getattr(m, "ERRORS", []))
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
