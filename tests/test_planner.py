@@ -216,10 +216,11 @@ def test_an_interrupted_replan_leaves_the_plan_in_place(reach, tmp_path):
     assert Trajectory.load(tmp_path / "trajectory.npz").n_intervals == 12
 
 
-@pytest.mark.parametrize("delay", [0.3, 0.6, 1.5])
+@pytest.mark.parametrize("delay", [0.4, 0.6, 1.5])
 def test_sigterm_before_the_solve_is_an_interrupt(tmp_path, delay):
-    """SIGTERM while the command imports, loads the model or builds (before any solve): exit 4, no traceback
-    (not the -2 of a process that Python ends by SIGINT after an interrupted import)."""
+    """SIGTERM while the command imports, parses its arguments, loads the model or builds (before any
+    solve): exit 4, no traceback (not the -2 of a process that Python ends by SIGINT after an interrupted
+    import). Not before 0.4 s: at 0.2 s the interpreter has not reached gaitforge's handler (-15)."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "gaitforge", "plan", "canine", "--out", str(tmp_path / "o")],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, cwd=ROOT)
