@@ -49,13 +49,18 @@ from urdf_io.urdf_reader import RawRobot, read_robot
 MODEL_SUFFIXES = (".urdf", ".xml")  # URDF, MuJoCo MJCF
 
 
-def _urdf_in_xml(path: Path) -> bool:
-    """Whether an .xml file is a URDF (its root element <robot>, no <mujoco>): read as one."""
+def _head(path: Path) -> bytes:
+    """The first 4 kB of a file (b"" if it cannot be read): enough to see its root element."""
     try:
         with open(path, "rb") as fh:
-            head = fh.read(4096)
+            return fh.read(4096)
     except OSError:
-        return False
+        return b""
+
+
+def _urdf_in_xml(path: Path) -> bool:
+    """Whether an .xml file is a URDF (its root element <robot>, no <mujoco>): read as one."""
+    head = _head(path)
     return b"<robot" in head and b"<mujoco" not in head
 
 
@@ -141,12 +146,7 @@ def resolve(character: str | Path) -> Path:
 
 def _is_mjcf(path: Path) -> bool:
     """Whether an .xml file's root element is <mujoco> (a folder's package.xml or launch file is not)."""
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(4096)
-    except OSError:
-        return False
-    return b"<mujoco" in head
+    return b"<mujoco" in _head(path)
 
 
 def _sibling_names(sibling: Path, model: Path) -> bool | None:
