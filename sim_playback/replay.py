@@ -990,7 +990,7 @@ def _held_check(report: dict | None) -> Check | None:
     if not over:
         worst = max(joints.items(), key=lambda kv: kv[1].get("peak_abs_torque_Nm", 0.0))
         return Check("held", True, f"{len(joints)} joint(s) held out of the plane (welded in the replays), each within "
-                     f"its limit by the plan's 3D inverse dynamics; largest {worst[0]} {worst[1]['peak_abs_torque_Nm']:.3g}")
+                     f"its limit by the plan's 3D inverse dynamics; largest {worst[0]} {worst[1]['peak_abs_torque_Nm']:.3g} N m")
     parts = []
     for n in over[:4]:
         j = joints[n]
