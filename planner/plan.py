@@ -539,8 +539,8 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
             eps1 = _eps(fine, x)
             _log(f"  cap stage: eps {eps1:.2e}; re-solving with eps bounded at {level:.1e}", quiet)
             # stopping at the first iterate that passes the report's check, as the tighten stage does
-            # (HyQ's 8 m cap stage held eps at 6.1e-5 to its 300-iteration limit, rows just over
-            # constr_viol_tol, and was not kept; bench/NOTES.md, twenty-first session)
+            # (consistent with it; on HyQ's 8 m, where it was meant to help, the cap stage's rows stayed
+            # 2e-4 off for all 300 iterations and it never applied; bench/NOTES.md, twenty-second session)
             oc = solve_capped(fine, x, lam, level, log_path=logdir / f"solver_cap{len(stages)}.log", stop=stop,
                               deadline=deadline, quiet=quiet, early=s.stop_at_tolerance,
                               accept=lambda xi: _passes_check(s, fine, dyn, m, xi))
