@@ -68,13 +68,25 @@ def _as_mjcf(path: Path) -> bool:
     return path.suffix.lower() == ".xml" and not _urdf_in_xml(path)
 
 
-def read_model(path: Path) -> RawRobot:
-    """A URDF, or an MJCF (.xml, compiled by MuJoCo; an .xml whose root is <robot> is a URDF), as a RawRobot."""
-    if _as_mjcf(path):
-        from urdf_io.mjcf_reader import read_mjcf
+def read_model(path: Path, *, guess: bool = True,
+               start: bool = True) -> tuple[RawRobot, list[ContactSpec], dict[str, float]]:
+    """A URDF, or an MJCF (.xml, compiled by MuJoCo; an .xml whose root is <robot> is a URDF), as a
+    RawRobot; with ``guess``, the contacts guessed for it (else []); with ``start``, the start pose its
+    file gives (an MJCF's home keyframe, said in the RawRobot's notes; else {})."""
+    if not _as_mjcf(path):
+        raw = read_robot(path)
+        return raw, guess_contacts(raw) if guess else [], {}
+    from dataclasses import replace
 
-        return read_mjcf(path).raw
-    return read_robot(path)
+    from urdf_io.mjcf_reader import read_mjcf
+
+    mj = read_mjcf(path)
+    raw = mj.raw
+    if start and mj.start_key:
+        raw = replace(raw, notes=raw.notes + (f"start pose from keyframe '{mj.start_key}' (contacts guessed in "
+                                              "that pose)",))
+    return (raw, [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed] if guess else [],
+            dict(mj.start) if start else {})
 
 TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning"}
 CONTACT_KEYS = {"link", "point", "name"}
@@ -183,24 +195,25 @@ def load_character(character: str | Path) -> Morphology:
                                                          f"{path.name}",))
             note = (f"{sibling.name} beside {path.name} describes another model file, so it is not used "
                     f"(name it to load it)")
-        m = load_mjcf(path) if _as_mjcf(path) else load_urdf(path)
-        if path.suffix.lower() == ".xml" and not _as_mjcf(path):
+        m = _load_bare(path)
+        if path.suffix.lower() == ".xml" and _urdf_in_xml(path):
             note = " ".join(filter(None, (note, f"{path.name} is a URDF (its root element is <robot>): read as one")))
         return replace(m, warnings=m.warnings + (note,)) if note else m
     return load_toml(path)
 
 
-def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
-    """A bare MuJoCo MJCF: contacts are guessed (the lowest ends of leaf bodies' geoms) when not given."""
-    from urdf_io.mjcf_reader import read_mjcf
+def _load_bare(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
+    """A model file without a character file: contacts guessed when not given, the file's start pose."""
+    raw, guessed, start = read_model(Path(path), guess=contacts is None)
+    return _with_guess_note(build_morphology(raw, name=Path(path).stem, contacts=guessed if contacts is None else contacts,
+                                             initial_joints=start or None, source=str(Path(path).resolve())),
+                            contacts is None)
 
-    mj = read_mjcf(path)
-    guessed = contacts is None
-    if guessed:
-        contacts = [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed]
-    return _with_guess_note(build_morphology(mj.raw, name=Path(path).stem, contacts=contacts,
-                                             initial_joints=dict(mj.start) or None,
-                                             source=str(Path(path).resolve())), guessed)
+
+def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
+    """A bare MuJoCo MJCF: contacts are guessed (the lowest ends of leaf bodies' geoms, a box foot's heel
+    and toe) when not given; a keyframe named 'home' (or the only one) is the start pose."""
+    return _load_bare(path, contacts)
 
 
 def _with_guess_note(m: Morphology, guessed: bool, why: str = "no character file") -> Morphology:
@@ -215,12 +228,7 @@ def _with_guess_note(m: Morphology, guessed: bool, why: str = "no character file
 
 def load_urdf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Morphology:
     """A bare URDF: contacts are guessed (the far end of each leaf body below the base) when not given."""
-    raw = read_robot(path)
-    guessed = contacts is None
-    if guessed:
-        contacts = guess_contacts(raw)
-    m = build_morphology(raw, name=Path(path).stem, contacts=contacts, source=str(Path(path).resolve()))
-    return _with_guess_note(m, guessed)
+    return _load_bare(path, contacts)
 
 
 def guess_contacts(raw: RawRobot) -> list[ContactSpec]:
@@ -430,22 +438,10 @@ def load_toml(path: str | Path) -> Morphology:
             if k == "load_share" and pk[k] > 1:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 1 (the share of an equal split "
                                            "of the body weight each contact carries)")
-    if _as_mjcf(urdf_path):
-        from urdf_io.mjcf_reader import read_mjcf
-
-        mj = read_mjcf(urdf_path)
-        raw, guessed = mj.raw, [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed]
-        if init_joints:       # the file's start pose, not the keyframe's
-            from dataclasses import replace
-
-            raw = replace(raw, notes=tuple(n for n in raw.notes if not n.startswith("start pose from keyframe")))
-        else:
-            init_joints = dict(mj.start)
-    else:
-        raw = read_robot(urdf_path)
-        guessed = guess_contacts(raw) if guess else []
+    raw, guessed, start = read_model(urdf_path, guess=guess, start=not init_joints)   # [initial] wins
     if guess:
         contacts = guessed
+    init_joints = init_joints or start
     name = doc.get("name", path.stem)
     if "name" in doc and not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", name) and ".." not in name):
         raise E.CharacterFileError(file, "name", f"{name!r} must be a plain name (letters, digits, '_', '-', '.'; "

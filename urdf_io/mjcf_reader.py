@@ -21,7 +21,7 @@ MuJoCo is the ``sim`` extra; without it an .xml says so (MJCFNeedsMujocoError).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -107,16 +107,8 @@ def read_mjcf(path: str | Path) -> MJCFRobot:
     finally:
         mujoco.set_mju_user_warning(old)
     mj = _convert(model, mujoco, file, root.get("model") or p.stem)
-    if said:
-        from dataclasses import replace
-
-        mj = replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + tuple(f"MuJoCo's compiler: {w}" for w in said)))
-    trap = _degree_trap(root, model, mujoco)
-    if trap:
-        from dataclasses import replace
-
-        mj = replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + (trap,)))
-    return mj
+    extra = tuple(f"MuJoCo's compiler: {w}" for w in said) + tuple(filter(None, [_degree_trap(root, model, mujoco)]))
+    return replace(mj, raw=replace(mj.raw, notes=mj.raw.notes + extra)) if extra else mj
 
 
 def _documents(root, file: str, folder: Path):
@@ -380,8 +372,6 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
                      f"{', ...' if len(free) > 6 else ''} (give the real stops: range=\"lo hi\" in the file, or "
                      "[joints.NAME] lower = ..., upper = ... in a character file)")
     start, key, k = _home(model, {jt.name: jt for jt in joints}, jnames)
-    if key:
-        notes.append(f"start pose from keyframe '{key}' (contacts guessed in that pose)")
     raw = RawRobot(name=name, file=file, links=links, link_order=tuple(order), joints=tuple(joints),
                    root=bnames[rb], notes=tuple(notes))
     return MJCFRobot(raw=raw, guessed=tuple(_guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree, k)),
@@ -524,7 +514,8 @@ def _sole(model, mujoco, data, g: int):
     face = c + R[:, down] * size[down] * sgn           # centre of the face that looks down
     others = [i for i in range(3) if i != down]
     along = max(others, key=lambda i: abs(R[0, i]) * size[i])     # the face's axis most along world x
-    if size[along] <= size[[i for i in others if i != along][0]]:
+    across = next(i for i in others if i != along)
+    if size[along] <= size[across]:
         return None
     half = R[:, along] * size[along] * (1.0 if R[0, along] >= 0 else -1.0)
     return face - half, face + half
