@@ -486,6 +486,24 @@ def _warnings(mujoco, data) -> int:
     return sum(int(data.warning[int(getattr(mujoco.mjtWarning, w))].number) for w in _RESET_WARNINGS)
 
 
+def step_once(mujoco, model, data) -> bool:
+    """One ``mj_step``; True when MuJoCo reset the simulation in it (``_reset_by_mujoco``). Its warnings are
+    counted in ``data.warning`` and said by the replay's report; without the handler each would also go to
+    stderr and a MUJOCO_LOG.TXT in the user's folder (the handler is MuJoCo's process-wide one: put back)."""
+    t_before, warned = float(data.time), _warnings(mujoco, data)
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_ignore)
+    try:
+        mujoco.mj_step(model, data)
+    finally:
+        mujoco.set_mju_user_warning(old)
+    return _reset_by_mujoco(mujoco, data, t_before, warned, float(model.opt.timestep))
+
+
+def _ignore(_msg) -> None:
+    return None
+
+
 def _reset_by_mujoco(mujoco, data, t_before: float, warned_before: int, dt: float) -> bool:
     """Whether the last step (from time ``t_before``, of ``dt`` s, with ``warned_before`` = _warnings
     before it) made MuJoCo reset the simulation: on NaN, Inf or huge positions, velocities or
@@ -570,9 +588,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         data.xfrc_applied[root_id, :3] = push_f if pushing else 0.0
         if pushing:
             impulse += push_f * settings.dt
-        t_before, warned = float(data.time), _warnings(mujoco, data)
-        mujoco.mj_step(model, data)
-        if _reset_by_mujoco(mujoco, data, t_before, warned, settings.dt):   # state and clock zeroed: no more replay
+        t_before = float(data.time)
+        if step_once(mujoco, model, data):   # state and clock zeroed: no more replay
             if fell_at is None:
                 fell_at, fell_reason = t_before, UNSTABLE_TEXT
             break
@@ -702,9 +719,7 @@ def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings =
         unstable = False
         for _ in range(n):
             ctl.apply(data)
-            t_before, warned = float(data.time), _warnings(mujoco, data)
-            mujoco.mj_step(model, data)
-            if _reset_by_mujoco(mujoco, data, t_before, warned, settings.dt):
+            if step_once(mujoco, model, data):
                 unstable = True
                 break
             _, qr, _ = _reference(traj, data.time)

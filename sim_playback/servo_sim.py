@@ -23,8 +23,8 @@ import numpy as np
 
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
-from sim_playback.replay import (UNSTABLE_TEXT, ReplaySettings, _angle_between, _mujoco, _reset_by_mujoco,
-                                 _warnings, build_model, press_loaded_contacts, pressed_contacts)
+from sim_playback.replay import (UNSTABLE_TEXT, ReplaySettings, _angle_between, _mujoco, build_model,
+                                 press_loaded_contacts, pressed_contacts, step_once)
 from urdf_io.morphology import Morphology
 
 FALL_CHECK_S = 0.002       # s between fall checks (and checks for limbs on the ground)
@@ -187,9 +187,8 @@ class ServoPlant:
         data = self.data
         data.qfrc_applied[:] = 0.0
         data.qfrc_applied[self._jv] = tau
-        t_before, warned = float(data.time), _warnings(self._mj, data)
-        self._mj.mj_step(self.model, data)
-        if _reset_by_mujoco(self._mj, data, t_before, warned, self.model.opt.timestep):   # state and clock zeroed
+        t_before = float(data.time)
+        if step_once(self._mj, self.model, data):   # state and clock zeroed
             data.time = t_before + self.model.opt.timestep
             if self.fell_at is None:
                 self.fell_at, self.fell_reason = t_before, UNSTABLE_TEXT

@@ -329,13 +329,14 @@ def test_play_sim_exits_5_when_the_robot_falls(fast_sdk, tmp_path, capsys):
     assert json.loads(log.with_suffix(".sim.json").read_text())["fell"] is True
 
 
-def test_the_simulated_robot_keeps_its_clock_through_mujocos_resets():
+def test_the_simulated_robot_keeps_its_clock_through_mujocos_resets(tmp_path, monkeypatch):
     """Absurd torques make MuJoCo reset the state and clock, again and again (a reset clears its warning
     counters, so only the clock tells): the plant's time keeps going forward and the robot is marked
     fallen at the first reset."""
     from sim_playback.servo_sim import ServoPlant
     from urdf_io import load_character
 
+    monkeypatch.chdir(tmp_path)
     plant = ServoPlant.standing(load_character("servo_quad"))
     n = len(plant.joint_names)
     times = []
@@ -344,3 +345,4 @@ def test_the_simulated_robot_keeps_its_clock_through_mujocos_resets():
         times.append(plant.time)
     assert np.all(np.diff(times) > 0)
     assert plant.fell_at is not None and plant.fell_at < times[11] and "went unstable" in plant.fell_reason
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()

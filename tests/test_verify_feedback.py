@@ -390,14 +390,17 @@ def test_cli_verify_in_another_physics_setup(gains_dir, capsys):
         assert len(err.strip().splitlines()) == 1 and flag in err and "positive" in err, err
 
 
-def test_a_replay_that_mujoco_resets_is_a_fall_not_a_restart(case):
+def test_a_replay_that_mujoco_resets_is_a_fall_not_a_restart(case, tmp_path, monkeypatch, capfd):
     """Torques a million times the plan's, unclipped: MuJoCo finds huge accelerations and resets the state
     and its clock (qpos stays finite). The replay stops there and says so; its samples never go back in
-    time (they restarted at t = 0 and read as the start pose)."""
+    time (they restarted at t = 0 and read as the start pose). MuJoCo's own warning is the report's line,
+    not a stderr line and a MUJOCO_LOG.TXT in the user's folder."""
     traj, morph, L, _ = case
+    monkeypatch.chdir(tmp_path)
     wild = replay(traj, morph, ReplaySettings(control="open-loop", torque_scale=1e7, clip_effort=False), length=L)
     assert wild.fell and "went unstable" in wild.fell_reason and wild.fell_at < traj.t[-1]
     assert np.all(np.diff(wild.t) > 0) and wild.t[-1] <= wild.fell_at + 1e-3
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists() and "QACC" not in capfd.readouterr().err
 
 
 def test_held_joints_over_their_limit_fail_verify():
