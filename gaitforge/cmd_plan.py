@@ -359,7 +359,9 @@ def apply_servo_limits(m, servo_map, supply_voltage_v: float | None = None):
                 raise PlannerInputError(f"{servo_map.source}: servos.{j.name}: the start angle {q0[j.name]:+.3f} rad is "
                                         f"outside what the servo reaches, [{lo:+.3f}, {hi:+.3f}] rad (check offset_deg)")
             a = ActuatorParams.for_model(s.model, supply_voltage_v)
-            j = replace(j, effort=min(j.effort, TORQUE_DERATE * a.stall_at_supply_nm),
+            # a servo drives the joint: one the model file left passive (no actuator) is driven by it
+            j = replace(j, effort=TORQUE_DERATE * a.stall_at_supply_nm if j.passive else
+                        min(j.effort, TORQUE_DERATE * a.stall_at_supply_nm), passive=False,
                         velocity=min(j.velocity, SPEED_DERATE * a.no_load_at_supply_rad_s), lower=lo, upper=hi,
                         armature=a.armature)
         joints.append(j)
@@ -377,7 +379,8 @@ def unmapped_joints_note(m, servo_map, mode: str) -> str | None:
     free = [j for j in m.joints if j.name not in mapped]
     if not free:
         return None
-    what = ", ".join(f"{j.name} ({j.effort:g} N m)" if j.name in moving else f"{j.name} (held)" for j in free)
+    what = ", ".join(f"{j.name} (passive)" if j.passive else f"{j.name} ({j.effort:g} N m)" if j.name in moving
+                     else f"{j.name} (held)" for j in free)
     return (f"{servo_map.source}: no servo for {what}: planned at the model's torque limit; `gaitforge play` "
             "refuses a joint neither mapped nor in the map's 'ignore'")
 

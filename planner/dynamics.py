@@ -231,9 +231,9 @@ def rnea(els: list[Element], q, qd, qdd, gravity: float = GRAVITY):
 class Dynamics:
     """CasADi functions of one morphology in one mode (all numeric in SI, world frame z up).
 
-    - ``id_residual(q, qd, qdd, tau, F) -> r`` (nq): M qdd + h + D qd - S tau - sum_c J_c^T F[:, c]
+    - ``id_residual(q, qd, qdd, tau, F) -> r`` (nq): M qdd + h + D qd + K (q - q_s) - S tau - sum_c J_c^T F[:, c]
       with ``tau`` (nj) joint torques and ``F`` (3, nc) world contact forces; M includes each joint's
-      armature (a drive's reflected rotor inertia) on its diagonal.
+      armature (a drive's reflected rotor inertia) on its diagonal; K, q_s the joints' springs.
     - ``mass_matrix(q)``, ``bias(q, qd)`` (Coriolis, centrifugal, gravity; no damping),
     - ``contact_pos(q) -> (3, nc)``, ``contact_vel(q, qd) -> (3, nc)``, ``contact_jac(q) -> (3 nc, nq)``
       (rows x0, y0, z0, x1, ...), ``body_pos(q) -> (3, nb)`` body frame origins,
@@ -297,6 +297,9 @@ def build_dynamics(m: Morphology, mode: str = "sagittal") -> Dynamics:
         S[lay.n_base + k, k] = 1.0
     gen_f = ca.mtimes(J.T, ca.reshape(F, 3 * nc, 1)) if nc else ca.SX.zeros(nq)
     resid = ID + ca.DM(damp) * qd - ca.mtimes(ca.DM(S), tau) - gen_f
+    stiff, ref = _springs(m, lay)
+    if np.any(stiff):                  # joint springs: -K (q - q_s) on the joint, as damping is -D qd
+        resid = resid + ca.DM(stiff) * (q - ca.DM(ref))
     Mq = ca.jacobian(ID, qdd)
     h = ca.substitute(ID, qdd, ca.SX.zeros(nq))
     body_names = tuple(b.name for b in m.bodies)
@@ -350,6 +353,13 @@ def _damping(m: Morphology, lay: Layout) -> np.ndarray:
     """Viscous damping (N m s/rad, N s/m) of each coordinate; zero on the base."""
     jmap = {j.name: j for j in m.joints}
     return np.array([0.0] * lay.n_base + [jmap[n].damping for n in lay.joint_names])
+
+
+def _springs(m: Morphology, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """Spring stiffness (N m/rad, N/m) and rest position (rad, m) of each coordinate; zero on the base."""
+    jmap = {j.name: j for j in m.joints}
+    return (np.array([0.0] * lay.n_base + [jmap[n].stiffness for n in lay.joint_names]),
+            np.array([0.0] * lay.n_base + [jmap[n].spring_ref for n in lay.joint_names]))
 
 
 def _sliders(m: Morphology, lay: Layout) -> tuple[str, ...]:

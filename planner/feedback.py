@@ -160,7 +160,9 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
     lay = dyn.layout
     nq, nj = lay.nq, lay.nj
     cols = layout_columns(traj, dyn)
-    jc = [list(traj.tau_names).index(n) for n in lay.joint_names]
+    # the law drives the joints that have an actuator: a passive joint (effort limit 0) is left out of u
+    drive = [i for i, n in enumerate(lay.joint_names) if traj.joint_effort_max[list(traj.tau_names).index(n)] != 0]
+    jc = [list(traj.tau_names).index(lay.joint_names[i]) for i in drive]
     tau_max = np.where(np.isfinite(traj.joint_effort_max[jc]) & (traj.joint_effort_max[jc] > 0),
                        traj.joint_effort_max[jc], np.abs(traj.tau[:, jc]).max(axis=0) + 1.0)
     qw = np.zeros(nq)
@@ -184,12 +186,12 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
         for k in range(N + 1):
             Jz = np.array(dyn.contact_jac(q[k]))[2::3, :]
             Qn[k, :nq, :nq] += Jz.T @ Jz / (weights.foot_scale * length) ** 2
-    K = np.zeros((N, nj, 2 * nq))
+    K = np.zeros((N, len(drive), 2 * nq))
     passes = weights.periods if traj.task == "cycle" else 1
     P = Qn[N] * weights.terminal if traj.task != "cycle" else Qn[N]
     for _ in range(passes):
         for k in range(N - 1, -1, -1):
-            Ak, Bk = lin.A[k], lin.B[k]
+            Ak, Bk = lin.A[k], lin.B[k][:, drive]
             w = dt[k] / T * N          # stage weights in units of the mean step
             S = R * w + Bk.T @ P @ Bk
             Kk = -np.linalg.solve(S, Bk.T @ P @ Ak)
@@ -198,7 +200,7 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
             K[k] = Kk
     x_names = tuple(lay.q_names) + tuple(f"{n}.vel" for n in lay.q_names)
     g = Gains(t=traj.t.copy(), x_names=x_names,
-              x_ref=np.hstack([traj.q[:, cols], traj.qd[:, cols]]), u_names=tuple(lay.joint_names),
+              x_ref=np.hstack([traj.q[:, cols], traj.qd[:, cols]]), u_names=tuple(lay.joint_names[i] for i in drive),
               u_ref=traj.tau[:, jc].copy(), K=K,
               u_max=np.where(np.isfinite(traj.joint_effort_max[jc]), traj.joint_effort_max[jc], np.inf))
     return g.validate(), lin

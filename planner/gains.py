@@ -7,7 +7,8 @@ measures the full state (arrays, N intervals, N+1 nodes):
 - ``x_names`` (nx,) state coordinates: a name of the plan's ``q_names`` (its position, m or rad) or
   ``NAME.vel`` (its rate, m/s or rad/s); a sagittal base is ``base_x``, ``base_z``, ``base_pitch``
 - ``x_ref`` (N+1, nx) the planned state at the nodes
-- ``u_names`` (nu,) the actuated joints; ``u_ref`` (N, nu) feed-forward torques, N m
+- ``u_names`` (nu,) the actuated joints (a passive joint, effort limit 0, is not one); ``u_ref`` (N, nu)
+  feed-forward torques, N m
 - ``K`` (N, nu, nx) gains, N m per unit of state
 - ``u_max`` (nu,) each joint's effort limit, N m (inf where the URDF gives none)
 

@@ -41,17 +41,22 @@ from urdf_io.morphology import Morphology
 OUT_OF_PLANE = ("base_y", "base_roll", "base_yaw")
 
 
+PASSIVE_HOLD_TOL = 1e-6   # N m: a held passive joint that needs more than this cannot stay still
+
+
 @dataclass(frozen=True)
 class HeldJoint:
     name: str
     value: float                 # rad (m), where it is held
     peak_abs_torque: float       # N m (N for a slider)
     peak_t: float                # s, time of the dynamics point of the peak step
-    effort_limit: float | None   # N m, None when the joint has no (finite, positive) limit
-    peak_ratio: float | None     # peak / limit
+    effort_limit: float | None   # N m, None when the joint has no finite limit; 0 for a passive joint
+    peak_ratio: float | None     # peak / limit (None without a positive limit)
 
     @property
     def over_limit(self) -> bool:
+        if self.effort_limit == 0.0:            # passive: no actuator holds it, only its spring (in the torque)
+            return self.peak_abs_torque > PASSIVE_HOLD_TOL
         return self.peak_ratio is not None and self.peak_ratio > 1.0
 
 
@@ -183,7 +188,7 @@ def held_torques(traj: Trajectory, morph: Morphology, integrator: str = "backwar
         e = float(lim[n])
         ok = math.isfinite(e) and e > 0
         joints.append(HeldJoint(name=n, value=float(traj.q[0, names.index(n)]), peak_abs_torque=peak,
-                                peak_t=float(tp[k]), effort_limit=e if ok else None,
+                                peak_t=float(tp[k]), effort_limit=e if ok or e == 0 else None,
                                 peak_ratio=peak / e if ok else None))
     return HeldTorques(integrator=integrator, t=tp.copy(), joints=tuple(joints), torque=torque,
                        base_wrench=r[:, base_rows].copy(),

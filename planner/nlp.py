@@ -364,7 +364,8 @@ def _terrain_band(lay, s: PlanSettings, q_init: np.ndarray) -> tuple[float, floa
 
 def plan_scales(m: Morphology, dyn: Dynamics, q_init: np.ndarray) -> Scales:
     jmap = {j.name: j for j in m.joints}
-    tau_max = np.array([jmap[n].effort for n in dyn.layout.joint_names], dtype=float)
+    # a passive joint's torque is fixed at 0 (its u bounds); its scale is 1 N m so that u = tau
+    tau_max = np.array([1.0 if jmap[n].passive else jmap[n].effort for n in dyn.layout.joint_names], dtype=float)
     return Scales(mg=m.total_mass * GRAVITY, length=characteristic_length(m, dyn, q_init), tau_max=tau_max)
 
 
@@ -515,6 +516,9 @@ def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_in
             ub["qd"][:, iq[n]] = np.minimum(ub["qd"][:, iq[n]], VEL_CAP)
     cap = s.max_grf if s.max_grf is not None else FN_CAP
     lb["u"][:], ub["u"][:] = -s.effort_fraction, s.effort_fraction
+    jmap = {j.name: j for j in m.joints}
+    passive = [k for k, n in enumerate(lay.joint_names) if jmap[n].passive]
+    lb["u"][:, passive], ub["u"][:, passive] = 0.0, 0.0      # no actuator
     lb["fn"][:], ub["fn"][:] = 0.0, cap
     lb["beta"][:], ub["beta"][:] = 0.0, cap * s.mu
     lb["gamma"][:], ub["gamma"][:] = 0.0, VEL_CAP

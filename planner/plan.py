@@ -48,6 +48,9 @@ def _log(msg: str, quiet: bool) -> None:
 
 def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
     """Refuse tasks that no solver could do, with a reason."""
+    if s.mode == "3d" and m.planar_root:
+        raise ImpossibleTaskError(f"{m.name}'s model file moves its root only in x, z and pitch (a planar root): "
+                                  "it has no 3d motion to plan; plan it in the sagittal plane (--plane sagittal)")
     if not m.contacts:
         raise ImpossibleTaskError(f"{m.name} has no contact points: it cannot push on the ground (write a character "
                                   "file NAME.toml beside the URDF with [[contacts]] link = ... point = [x, y, z])")

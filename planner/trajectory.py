@@ -13,7 +13,8 @@ Arrays (N intervals, N+1 nodes; nq coordinates; nj joints; nc contacts; nb bodie
 - ``base_pos`` (N+1, 3) m, ``base_quat_wxyz`` (N+1, 4): the base pose, for any consumer.
 - ``tau_names`` (nj,) joint names (= the joint part of ``q_names``), ``tau`` (N, nj) N m, constant over
   each step. Held joints have tau 0 and ``joint_active`` False.
-- ``joint_lower``, ``joint_upper`` (nj,) rad or m; ``joint_vel_max``, ``joint_effort_max`` (nj,).
+- ``joint_lower``, ``joint_upper`` (nj,) rad or m; ``joint_vel_max``, ``joint_effort_max`` (nj,); an effort
+  limit of 0 marks a passive joint (no actuator: its tau is 0, it moves by the body's dynamics).
 - ``contact_names`` (nc,), ``contact_pos`` (N+1, nc, 3) world m, ``contact_force`` (N, nc, 3) world N.
 - ``body_names`` (nb,), ``body_parent`` (nb,) index of the parent body (-1 for the base),
   ``body_pos`` (N+1, nb, 3) world position of each body frame origin (= its joint origin), for drawing.

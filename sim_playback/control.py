@@ -90,7 +90,8 @@ class JointPD(_Law):
         super().__init__(traj, qpos_idx, dof_idx)
         self.name = "pd" if (kp > 0 or kd > 0) else "open-loop"
         eff = traj.joint_effort_max[self.jcols - traj.n_base]
-        self.eff = np.where(np.isfinite(eff) & (eff > 0) & clip, eff * effort_scale, np.inf)
+        limited = np.isfinite(eff) & (eff > 0) & clip
+        self.eff = np.where(eff == 0, 0.0, np.where(limited, eff * effort_scale, np.inf))   # 0: passive, no torque
         self.kp, self.kd = float(kp), float(kd)
         self.tau_plan = traj.tau[:, self.jcols - traj.n_base] * torque_scale
 
@@ -132,9 +133,10 @@ class FeedbackLaw(_Law):
             raise GainsMismatchError(f"gains: its node times differ from the plan's by up to {off:.3g} s (a law "
                                      "of another plan)")
         active = [traj.q_names[c] for c in self.jcols]
-        if sorted(gains.u_names) != sorted(active) or len(set(gains.u_names)) != len(gains.u_names):
+        driven = [n for c, n in zip(self.jcols, active) if traj.joint_effort_max[c - traj.n_base] != 0]
+        if sorted(gains.u_names) != sorted(driven) or len(set(gains.u_names)) != len(gains.u_names):
             raise GainsMismatchError(f"gains: actuate {', '.join(gains.u_names) or 'nothing'}, the plan's active "
-                                     f"joints are {', '.join(active) or 'none'}")
+                                     f"driven joints are {', '.join(driven) or 'none'}")
         col = {n: i for i, n in enumerate(traj.q_names)}
         self.x_const = np.zeros(len(gains.x_names))      # held coordinates: their welded value, rate 0
         pos, vel = [], []                                # (x index, MuJoCo address, plan column)

@@ -346,9 +346,10 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
     want = morph.total_mass * pert.mass_scale
     if abs(mass - want) > 1e-6 * max(1.0, want):
         raise ReplayModelError(f"MuJoCo model weighs {mass:.6g} kg, the character {want:.6g} kg")
-    # damping and armature exactly as the planner's dynamics (armature: a drive's, 0 unless one is set)
+    # damping, springs and armature exactly as the planner's dynamics (armature: a drive's, 0 unless one is set)
     model.dof_armature[:] = 0.0
     model.dof_damping[:] = 0.0
+    model.jnt_stiffness[:] = 0.0
     jmap = {j.name: j for j in morph.joints}
     qpos_idx, dof_idx = [], []
     for i, n in enumerate(traj.q_names):
@@ -366,6 +367,8 @@ def build_model(morph: Morphology, traj: Trajectory, settings: ReplaySettings, l
         if n in jmap:
             model.dof_damping[model.jnt_dofadr[jid]] = jmap[n].damping
             model.dof_armature[model.jnt_dofadr[jid]] = jmap[n].armature
+            model.jnt_stiffness[jid] = jmap[n].stiffness
+            model.qpos_spring[model.jnt_qposadr[jid]] = jmap[n].spring_ref
     body_ids = np.array([model.body(n).id for n in traj.body_names], dtype=int)
     sphere_ids = np.array([model.geom(f"contact:{n}").id for n in traj.contact_names], dtype=int)
     limb = {model.geom(g).id: b for g, b in limb_names}
@@ -1010,7 +1013,7 @@ def _held_check(report: dict | None) -> Check | None:
     for n in over[:4]:
         j = joints[n]
         lim = j.get("effort_limit_Nm")
-        parts.append(f"{n} {j['peak_abs_torque_Nm']:.3g}" + (f" of {lim:.3g}" if lim else ""))
+        parts.append(f"{n} {j['peak_abs_torque_Nm']:.3g}" + (f" of {lim:.3g}" if lim else " of 0, passive" if lim == 0 else ""))
     return Check("held", False, f"holding {', '.join(parts)}{' ...' if len(over) > 4 else ''} (N m) still needs more "
                  "than its limit, by the plan's 3D inverse dynamics (the replays weld held joints, so they cannot show "
                  "it): plan in 3d (--plane 3d), or give the joint its real limit")

@@ -101,7 +101,7 @@ class ContactQP(_Law):
         eff = traj.joint_effort_max[self.jcols - nb]
         ok = np.isfinite(eff) & (eff > 0)
         self.t_scale = np.where(ok, eff, self.mg * length)
-        self.t_max = np.where(ok & clip, eff * effort_scale, 1e9)
+        self.t_max = np.where(ok & clip, eff * effort_scale, np.where(eff == 0, 0.0, 1e9))   # 0: passive
         self.tau_plan = traj.tau[:, self.jcols - nb] * torque_scale
         self.f_plan = np.asarray(traj.contact_force, dtype=float)          # (N, nc, 3) N
         from planner.loads import normal_forces

@@ -131,6 +131,13 @@ def test_an_offset_mass_needs_m_g_r(abd, pitch):
     assert weak.over_limit == ["lf_abd"]
     d = json.loads(json.dumps(weak.to_dict(), allow_nan=False))
     assert d["over_limit"] == ["lf_abd"] and d["joints"]["lf_abd"]["peak_ratio"] > 1.0
+    # a passive abduction joint (no actuator, effort limit 0) cannot hold the pack: over its limit, said
+    # as a limit of 0; the unloaded right one needs nothing and holds
+    passive = held_torques(traj, m, limits={"lf_abd": 0.0, "rf_abd": 0.0})
+    assert passive.over_limit == ["lf_abd"]
+    d = json.loads(json.dumps(passive.to_dict(), allow_nan=False))
+    assert d["joints"]["lf_abd"]["effort_limit_Nm"] == 0.0 and d["joints"]["lf_abd"]["over_limit"]
+    assert d["joints"]["rf_abd"]["over_limit"] is False
 
 
 def test_no_limit_is_null_in_json_and_3d_plans_hold_nothing():

@@ -309,15 +309,30 @@ def test_refused_mjcf(tmp_path, text, exc, needles):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("text", [HOPPER, WALKER], ids=["hopper", "walker"])
+@pytest.mark.parametrize("text", [HOPPER, "PASSIVE_WALKER"], ids=["hopper", "walker-spring-ankles"])
 def test_planar_root_models_plan_one_metre(tmp_path, text):
+    """The walker's ankles are passive springs: the plan never drives them, its law leaves them out, and
+    the replay's model has their springs."""
+    from planner.gains import Gains
     from planner.plan import plan
     from planner.settings import PlanSettings
+    from sim_playback.replay import ReplaySettings, build_model
 
-    m = load_character(write(tmp_path, text, "model.xml"))
+    m = load_character(write(tmp_path, PASSIVE_WALKER if text == "PASSIVE_WALKER" else text, "model.xml"))
     r = plan(m, PlanSettings(nodes=40, distance=1.0), tmp_path / "out", quiet=True)
     assert r.converged, r.report["status"]
-    assert r.trajectory.base_pos[-1, 0] >= 1.0 - 1e-6
+    tr = r.trajectory
+    assert tr.base_pos[-1, 0] >= 1.0 - 1e-6
+    passive = [j.name for j in m.joints if j.passive]
+    assert len(passive) == (2 if text == "PASSIVE_WALKER" else 0)
+    g = Gains.load(tmp_path / "out" / "gains.npz")
+    assert set(g.u_names) == set(tr.tau_names) - set(passive)
+    for n in passive:
+        i = list(tr.tau_names).index(n)
+        assert tr.joint_effort_max[i] == 0 and np.all(tr.tau[:, i] == 0)
+        assert np.ptp(tr.q[:, tr.n_base + i]) > 0.05            # it moves, by the body's dynamics
+        mm = build_model(m, tr, ReplaySettings(), 0.5)
+        assert mm.model.jnt_stiffness[mm.model.joint(n).id] == 20.0
 
 
 def test_ranges_that_look_like_radians_under_the_degree_default_are_flagged(tmp_path):
@@ -437,10 +452,60 @@ def test_lfs_pointer_meshes_and_a_nan_in_an_include_are_named(tmp_path):
     raises(E.NotANumberError, load_character, scene, contains=["robot.xml", "<body name='r_leg'>", "pos="])
 
 
-def test_joints_no_actuator_drives_are_named(tmp_path):
+# the walker with spring ankles no actuator drives (a passive joint: torque 0, a spring about springref)
+PASSIVE_WALKER = WALKER.replace('<motor joint="r_ankle" gear="20" ctrlrange="-1 1"/>', '').replace(
+    '<motor joint="l_ankle" gear="20" ctrlrange="-1 1"/>', '').replace(
+    'range="-0.7 0.7"/>', 'range="-0.7 0.7" stiffness="20" springref="0.1"/>')
+
+
+def test_joints_no_actuator_drives_are_passive(tmp_path):
     m = load_character(write(tmp_path, WALKER.replace('<motor joint="r_ankle" gear="20" ctrlrange="-1 1"/>', ''),
                              "walker.xml"))
-    assert any("no actuator of the file drives" in w and "r_ankle" in w and "l_ankle" not in w for w in m.warnings)
+    assert any("no actuator of the file drives, planned as passive" in w and "r_ankle" in w and "l_ankle" not in w
+               for w in m.warnings)
+    j = {j.name: j for j in m.joints}
+    assert j["r_ankle"].passive and j["r_ankle"].effort == 0 and not j["l_ankle"].passive
+    assert "passive (no actuator)" in m.summary()
+    # a character file drives it again, or makes a URDF's joint passive; both at once is refused
+    (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.r_ankle]\npassive = false\neffort = 5.0\n'
+                                     '[joints.l_ankle]\npassive = true\nstiffness = 3.0\n')
+    c = {j.name: j for j in load_character(tmp_path / "c.toml").joints}
+    assert not c["r_ankle"].passive and c["r_ankle"].effort == 5.0
+    assert c["l_ankle"].passive and c["l_ankle"].effort == 0 and c["l_ankle"].stiffness == 3.0
+    (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.l_ankle]\npassive = true\neffort = 5.0\n')
+    raises(E.CharacterFileError, load_character, tmp_path / "c.toml", contains=["joints.l_ankle", "passive"])
+    (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.l_ankle]\npassive = "yes"\n')
+    raises(E.CharacterFileError, load_character, tmp_path / "c.toml", contains=["joints.l_ankle.passive", "true or false"])
+
+
+def test_joint_springs_act_as_mujocos(tmp_path):
+    """A joint's stiffness pulls it towards its springref (counted from its ref, as the angles are): our
+    equations of motion give MuJoCo's passive force, and the replay's model carries the same springs."""
+    from planner.dynamics import build_dynamics
+
+    text = PASSIVE_WALKER.replace('ref="0.3"/>', 'ref="0.3" stiffness="7" springref="0.5"/>')     # a driven spring knee
+    m = load_character(write(tmp_path, text, "walker.xml"))
+    j = {j.name: j for j in m.joints}
+    assert j["l_knee"].stiffness == 7 and j["l_knee"].spring_ref == pytest.approx(0.2) and not j["l_knee"].passive
+    assert j["r_ankle"].passive and j["r_ankle"].spring_ref == pytest.approx(0.1)
+    model = compile_mj(text)
+    d = build_dynamics(m, "sagittal")
+    lay = d.layout
+    data = mujoco.MjData(model)
+    names = {"base_x": "rootx", "base_z": "rootz", "base_pitch": "rooty"}
+    jid = [model.joint(names.get(n, n)).id for n in lay.q_names]
+    dof, adr = np.array([model.jnt_dofadr[i] for i in jid]), np.array([model.jnt_qposadr[i] for i in jid])
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, qd = rng.uniform(-0.6, 0.6, lay.nq), rng.uniform(-2, 2, lay.nq)
+        data.qpos[:] = model.qpos0
+        data.qpos[adr] = model.qpos0[adr] + q
+        data.qvel[dof] = qd
+        mujoco.mj_forward(model, data)
+        r = np.array(d.id_residual(q, qd, np.zeros(lay.nq), np.zeros(lay.nj), np.zeros((3, len(m.contacts))))).ravel()
+        passive = r - np.array(d.bias(q, qd)).ravel()
+        assert np.abs(passive + data.qfrc_passive[dof]).max() <= 1e-9 * np.abs(data.qfrc_passive).max()
+        assert np.abs(data.qfrc_passive[dof]).max() > 1.0
 
 
 def test_a_ranged_planar_root_says_its_range_is_not_kept(tmp_path):
@@ -448,3 +513,15 @@ def test_a_ranged_planar_root_says_its_range_is_not_kept(tmp_path):
                                                       '<joint name="rootz" type="slide" axis="0 0 1" range="-0.1 0.1"/>'),
                              "walker.xml"))
     assert any("range of root joint(s) rootz ignored" in w for w in m.warnings)
+
+
+def test_a_planar_root_is_planned_in_the_plane_only(tmp_path, capsys):
+    """A file whose root moves in x, z and pitch (hopper, walker) has no 3d motion: info counts its DOF as
+    the plane's, and a 3d plan is refused in one line (exit 2) before any solve."""
+    p = write(tmp_path, HOPPER, "hopper.xml")
+    m = load_character(p)
+    assert m.planar_root and not load_character(write(tmp_path, ANT, "ant.xml")).planar_root
+    assert "sagittal only" in m.summary() and "(3d)" not in m.summary()
+    assert cli_main(["plan", str(p), "--plane", "3d", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "planar root" in err and "--plane sagittal" in err and "Traceback" not in err

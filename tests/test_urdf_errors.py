@@ -350,7 +350,7 @@ def test_contact_names_clash(tmp_path):
 @pytest.mark.parametrize("toml,where,key", [
     (CONTACT + "colour = 'red'\n", "contacts[0]", "colour"),
     ("mass_scale = 2.0\n" + CONTACT, "top level", "mass_scale"),
-    (CONTACT + "[joints.hip]\nkind = 'knee'\nstiffness = 3.0\n", "joints.hip", "stiffness"),
+    (CONTACT + "[joints.hip]\nkind = 'knee'\nstifness = 3.0\n", "joints.hip", "stifness"),
     (CONTACT + "[planning]\nmu = 1.0\nfriction = 0.5\n", "planning", "friction"),
     (CONTACT + "[initial]\nbase_yaw = 0.3\n", "initial", "base_yaw"),
 ])

@@ -32,6 +32,9 @@ class JointOverride:
     effort: float | None = None
     velocity: float | None = None
     damping: float | None = None
+    passive: bool | None = None      # True: no actuator (torque 0); False: driven, whatever the model file says
+    stiffness: float | None = None   # N m/rad (N/m)
+    spring_ref: float | None = None  # rad (m)
 
 
 @dataclass(frozen=True)
@@ -243,13 +246,16 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
         if not pts:
             pts = [_compose(world[b], body_by_name[b].com) for b in below]
         lever = max(float(np.linalg.norm(p - origin_w)) for p in pts)
-        if (ov.effort is None and effort and j.type != "prismatic" and lever >= 0.01
+        passive = ov.passive if ov.passive is not None else j.passive
+        if passive:
+            effort = 0.0
+        elif (ov.effort is None and effort and j.type != "prismatic" and lever >= 0.01
                 and effort > PLACEHOLDER_EFFORT * total_mass * 9.81 * max(lever, 1e-3)):
             big_effort.append((j.name, effort, effort / (total_mass * 9.81 * max(lever, 1e-3))))
         if (ov.lower is None and ov.upper is None and jtype == "revolute" and math.isfinite(lower)
                 and math.isfinite(upper) and upper - lower > 2 * math.pi + 1e-2):
             wide.append((j.name, lower, upper))
-        if effort is None or effort == 0:
+        if not passive and (effort is None or effort == 0):
             effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * max(lever, 1e-3)
             if j.type == "prismatic":
                 effort = DEFAULT_TORQUE_SCALE[ov.kind] * total_mass * 9.81 * 2
@@ -263,11 +269,14 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
                 warnings.append(f"joint '{j.name}': a velocity limit of 0 is read as not given: no speed limit")
             velocity = math.inf
         damping = ov.damping if ov.damping is not None else j.damping
+        stiffness = ov.stiffness if ov.stiffness is not None else j.stiffness
+        spring_ref = ov.spring_ref if ov.spring_ref is not None else j.spring_ref
         joints.append(Joint(name=j.name, type=jtype, parent=pb, child=j.child,
                             origin_pos=as_vec3(To[:3, 3]), origin_rot=as_mat3(To[:3, :3]),
                             axis=as_vec3(j.axis), lower=float(lower), upper=float(upper),
                             velocity=float(velocity), effort=float(effort), damping=float(damping),
-                            kind=ov.kind, armature=float(j.armature)))
+                            kind=ov.kind, armature=float(j.armature), passive=bool(passive),
+                            stiffness=float(stiffness), spring_ref=float(spring_ref) if stiffness else 0.0))
 
     if big_effort:
         lo = min(r for _, _, r in big_effort)
@@ -293,7 +302,7 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
     return Morphology(name=name or raw.name, bodies=tuple(bodies), joints=tuple(joints),
                       contacts=tuple(contact_objs), initial_joints=tuple(sorted(init.items())),
                       initial_base_height=initial_base_height, initial_base_pitch=float(initial_base_pitch),
-                      planning=planning, source=source, warnings=tuple(warnings))
+                      planning=planning, source=source, warnings=tuple(warnings), planar_root=raw.planar_root)
 
 
 def _listed(names: list[str], most: int = 4) -> str:

@@ -15,6 +15,9 @@ bare model file, and an MJCF's 'home' keyframe is the start pose unless ``[initi
     kind = "knee"                        # knee | elbow | plain
     bend = "positive"                    # which way a knee bends about its axis (default positive)
     lower = 0.0; upper = 2.4; effort = 3.0; velocity = 20.0; damping = 0.01   # override the URDF
+    [joints.toe]
+    passive = true                       # no actuator: torque 0 (an MJCF joint no actuator drives is one)
+    stiffness = 2.0; spring_ref = 0.0    # N m/rad about rad: a spring on the joint (MJCF's stiffness, springref)
     [initial]
     joints = { left_knee = 0.4 }         # rad (m for prismatic)
     base_height = 0.12                   # m; default: lowered until the lowest contact touches z = 0
@@ -90,7 +93,7 @@ def read_model(path: Path, *, guess: bool = True,
 
 TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning"}
 CONTACT_KEYS = {"link", "point", "name"}
-JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping"}
+JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping", "passive", "stiffness", "spring_ref"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
@@ -385,10 +388,18 @@ def load_toml(path: str | Path) -> Morphology:
         bend = spec.get("bend", "positive")
         if bend not in ("positive", "negative"):
             raise E.CharacterFileError(file, where + ".bend", f"'{bend}' is not positive or negative")
-        kw = {k: _num(spec[k], file, f"{where}.{k}") for k in ("lower", "upper", "effort", "velocity", "damping") if k in spec}
-        for k in ("effort", "velocity", "damping"):
+        kw = {k: _num(spec[k], file, f"{where}.{k}")
+              for k in ("lower", "upper", "effort", "velocity", "damping", "stiffness", "spring_ref") if k in spec}
+        for k in ("effort", "velocity", "damping", "stiffness"):
             if k in kw and kw[k] < 0:
                 raise E.LimitError(file, f"{where}.{k}", f"{kw[k]} is negative")
+        if "passive" in spec:
+            if not isinstance(spec["passive"], bool):
+                raise E.CharacterFileError(file, where + ".passive", f"{spec['passive']!r} is not true or false")
+            if spec["passive"] and kw.get("effort"):
+                raise E.CharacterFileError(file, where, "a passive joint has no actuator: give passive = true or an "
+                                           "effort, not both")
+            kw["passive"] = spec["passive"]
         overrides[jn] = JointOverride(kind=kind, bend=1 if bend == "positive" else -1, **kw)
     initial = doc.get("initial", {})
     if not isinstance(initial, dict):

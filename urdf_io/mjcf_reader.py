@@ -13,7 +13,9 @@ tree becomes the same RawRobot a URDF gives:
   its frame is put at the hinge anchor and turned to world axes;
 - effort limits come from the joint's ``actuatorfrcrange``, else from its actuators: |gear| times the
   force range, or for a motor (force = gain x ctrl) |gear| x |gain| x the control range;
-- a joint ``ref`` shifts the range so that angles count from the model pose.
+- a joint ``ref`` shifts the range so that angles count from the model pose;
+- a joint no actuator drives is passive (torque 0) when every actuator acts on a joint; a joint's
+  ``stiffness`` is a spring about its ``springref``, both kept.
 
 Refused: ball joints, free joints below the root, several moving subtrees under the world.
 MuJoCo is the ``sim`` extra; without it an .xml says so (MJCFNeedsMujocoError).
@@ -327,8 +329,16 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
         notes.append(f"root body '{bnames[rb]}' is turned {math.degrees(yaw):+.0f} degrees about the vertical in "
                      "the file's world: planned along its own x axis")
     offset: dict[int, np.ndarray] = {rb: _T(anchor) @ _T(rot=R_root.T @ _rot_z(yaw))}  # link frame in the body frame
-    ignored: dict[str, list[str]] = {"stiffness": [], "frictionloss": []}
+    ignored: dict[str, list[str]] = {"frictionloss": []}
     shifted = []
+    # a joint no actuator drives is passive (torque 0), when the file's actuators all act on joints: one on
+    # a tendon or a site may drive any joint, and then the joints are planned as driven (said below)
+    driven = {int(model.actuator_trnid[a, 0]) for a in range(model.nu)
+              if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
+    by_joint = model.nu > 0 and all(int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+                                    for a in range(model.nu))
+    undriven = [j for j in range(model.njnt) if j not in root_joints and j not in driven
+                and int(model.jnt_type[j]) in (HINGE, SLIDE) and not model.jnt_actfrclimited[j]]
     for b in subtree(rb):
         bname = bnames[b]
         if b != rb:
@@ -344,7 +354,7 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
                 a = np.asarray(model.jnt_pos[j], dtype=float)
                 origin = T_pb @ _T(a) if prev_anchor is None else _T(a - prev_anchor)
                 joints.append(_moving(model, mujoco, j, jnames[j], prev_link, child, origin, effort.get(j),
-                                      ignored, shifted, file))
+                                      ignored, shifted, file, passive=by_joint and j in undriven))
                 if child != bname:
                     links[child] = None
                     order.append(child)
@@ -358,14 +368,14 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
     if shifted:
         notes.append(f"joint ref: angles count from the model pose, so the ranges move by minus the ref (rad or m): "
                      f"{', '.join(shifted)}")
-    # keep bodies in topological order with the intermediate frames before their body
-    driven = {int(model.actuator_trnid[a, 0]) for a in range(model.nu)
-              if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
-    undriven = [jnames[j] for j in range(model.njnt) if j not in root_joints and j not in driven
-                and int(model.jnt_type[j]) in (HINGE, SLIDE) and not model.jnt_actfrclimited[j]]
-    if model.nu and undriven:
-        notes.append(f"{len(undriven)} joint(s) no actuator of the file drives, planned as if driven (a passive or "
-                     f"spring joint is not modelled as one): {', '.join(undriven[:6])}{', ...' if len(undriven) > 6 else ''}")
+    names = [jnames[j] for j in undriven]
+    listed = f"{', '.join(names[:6])}{', ...' if len(names) > 6 else ''}"
+    if by_joint and undriven:
+        notes.append(f"{len(names)} joint(s) no actuator of the file drives, planned as passive (torque 0; "
+                     f"[joints.NAME] passive = false in a character file drives one): {listed}")
+    elif model.nu and undriven:
+        notes.append(f"{len(names)} joint(s) no joint actuator of the file drives, planned as if driven (the file's "
+                     f"tendon or site actuators are not modelled): {listed}")
     free = [jt.name for jt in joints if jt.type == "continuous"]
     if free:
         notes.append(f"{len(free)} hinge joint(s) without a range, planned as turning freely: {', '.join(free[:6])}"
@@ -373,7 +383,7 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
                      "[joints.NAME] lower = ..., upper = ... in a character file)")
     start, key, k = _home(model, {jt.name: jt for jt in joints}, jnames)
     raw = RawRobot(name=name, file=file, links=links, link_order=tuple(order), joints=tuple(joints),
-                   root=bnames[rb], notes=tuple(notes))
+                   root=bnames[rb], notes=tuple(notes), planar_root=types not in ([FREE], []))
     return MJCFRobot(raw=raw, guessed=tuple(_guess_contacts(model, mujoco, rb, kids, bnames, offset, subtree, k)),
                      start=start, start_key=key)
 
@@ -405,14 +415,13 @@ def _fixed(name: str, parent: str, child: str, origin: np.ndarray) -> RawJoint:
 
 
 def _moving(model, mujoco, j: int, name: str, parent: str, child: str, origin, effort, ignored, shifted,
-            file: str) -> RawJoint:
+            file: str, passive: bool = False) -> RawJoint:
     slide = int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE)
     axis = np.asarray(model.jnt_axis[j], dtype=float)
     dof = int(model.jnt_dofadr[j])
     ref = float(model.qpos0[model.jnt_qposadr[j]])
-    for what, arr in (("stiffness", model.jnt_stiffness[j]), ("frictionloss", model.dof_frictionloss[dof])):
-        if float(arr) != 0.0:
-            ignored[what].append(name)
+    if float(model.dof_frictionloss[dof]) != 0.0:
+        ignored["frictionloss"].append(name)
     lower = upper = None
     lo, hi = (float(v) for v in model.jnt_range[j])
     if not model.jnt_limited[j] and lo > hi:
@@ -426,7 +435,9 @@ def _moving(model, mujoco, j: int, name: str, parent: str, child: str, origin, e
     return RawJoint(name=name, type="prismatic" if slide else ("revolute" if model.jnt_limited[j] else "continuous"),
                     parent=parent, child=child, origin=origin, axis=axis / np.linalg.norm(axis),
                     lower=lower, upper=upper, velocity=None, effort=effort, damping=damping, mimic=False,
-                    armature=float(model.dof_armature[dof]))
+                    armature=float(model.dof_armature[dof]), passive=passive,
+                    stiffness=float(model.jnt_stiffness[j]),
+                    spring_ref=float(model.qpos_spring[model.jnt_qposadr[j]]) - ref)
 
 
 def _inertial(model, b: int, offset: np.ndarray) -> RawInertial | None:

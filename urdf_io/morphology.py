@@ -54,6 +54,9 @@ class Joint:
     damping: float
     kind: str = "plain"
     armature: float = 0.0
+    passive: bool = False       # no actuator: its torque is 0 (its effort too); it moves by the body's dynamics
+    stiffness: float = 0.0      # N m/rad (N/m): a spring's torque -stiffness (q - spring_ref) on the joint
+    spring_ref: float = 0.0     # rad (m)
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,7 @@ class Morphology:
     planning: PlanningDefaults = field(default_factory=PlanningDefaults)
     source: str = ""
     warnings: tuple[str, ...] = ()
+    planar_root: bool = False      # the model file's root moves only in x, z and pitch: sagittal plans only
 
     # --- layout -------------------------------------------------------------------------------
     @property
@@ -192,6 +196,7 @@ class Morphology:
             "bodies": [(b.name, b.mass, b.com, b.inertia) for b in self.bodies],
             "joints": [(j.name, j.type, j.parent, j.child, j.origin_pos, j.origin_rot, j.axis, j.damping)
                        + ((j.armature,) if j.armature else ())      # keys without armature stay as they were
+                       + ((j.stiffness, j.spring_ref) if j.stiffness else ())   # ... and without springs
                        for j in self.joints],
             "contacts": [(c.name, c.body, c.point) for c in self.contacts],
         }
@@ -216,10 +221,11 @@ class Morphology:
                 if not _close(getattr(a, f), getattr(b, f), tol):
                     out.append(f"body {a.name}.{f}: {getattr(a, f)} != {getattr(b, f)}")
         for a, b in zip(self.joints, other.joints):
-            for f in ("type", "parent", "child", "kind"):
+            for f in ("type", "parent", "child", "kind", "passive"):
                 if getattr(a, f) != getattr(b, f):
                     out.append(f"joint {a.name}.{f}: {getattr(a, f)} != {getattr(b, f)}")
-            for f in ("origin_pos", "origin_rot", "axis", "lower", "upper", "velocity", "effort", "damping", "armature"):
+            for f in ("origin_pos", "origin_rot", "axis", "lower", "upper", "velocity", "effort", "damping", "armature",
+                      "stiffness", "spring_ref"):
                 if not _close(getattr(a, f), getattr(b, f), tol):
                     out.append(f"joint {a.name}.{f}: {getattr(a, f)} != {getattr(b, f)}")
         if len(self.contacts) != len(other.contacts):
@@ -266,10 +272,12 @@ class Morphology:
         """A few lines for people: links, joints, masses, contacts, DOF."""
         nj, ns = self.n_joints, len(self.sagittal_joint_names())
         n_links = sum(len(b.links) for b in self.bodies)
+        dof = (f"  DOF: 3 + {ns} = {3 + ns}, sagittal only (the file's root moves in x, z and pitch; pitch joints and "
+               "sliders in the x-z plane at the initial pose)" if self.planar_root else
+               f"  DOF: 6 + {nj} = {6 + nj} (3d); sagittal: 3 + {ns} = {3 + ns} "
+               "(pitch joints and sliders in the x-z plane at the initial pose)")
         lines = [f"{self.name}: {len(self.bodies)} bodies ({n_links} links before fixed joints merge), {nj} moving joints, "
-                 f"{len(self.contacts)} contacts, total mass {self.total_mass:.3f} kg",
-                 f"  DOF: 6 + {nj} = {6 + nj} (3d); sagittal: 3 + {ns} = {3 + ns} "
-                 "(pitch joints and sliders in the x-z plane at the initial pose)"]
+                 f"{len(self.contacts)} contacts, total mass {self.total_mass:.3f} kg", dof]
         lines.append("  bodies:")
         for b in self.bodies:
             merged = f"  (merged: {', '.join(b.links[1:])})" if len(b.links) > 1 else ""
@@ -282,8 +290,11 @@ class Morphology:
             in_base = "" if np.allclose(wa, j.axis, atol=1e-9) else f" base {_fmt(wa)}"
             u, f = ("m", "N") if lin else ("rad", "N m")
             lim = "unlimited" if math.isinf(j.lower) and math.isinf(j.upper) else f"[{j.lower:+.3f}, {j.upper:+.3f}] {u}"
+            drive = "passive (no actuator)" if j.passive else f"effort {j.effort:.3g} {f}"
+            if j.stiffness:
+                drive += f", spring {j.stiffness:.3g} {f}/{u} about {j.spring_ref:+.3f} {u}"
             lines.append(f"    {j.name:<24} {j.type:<10} {j.kind:<6} axis {_fmt(j.axis)}{in_base} range {lim} "
-                         f"effort {j.effort:.3g} {f}  {j.parent} -> {j.child}")
+                         f"{drive}  {j.parent} -> {j.child}")
         q0 = self.q0_joints()
         given = dict(self.initial_joints)
         lines.append("  start pose: " + (", ".join(

@@ -44,6 +44,9 @@ class RawJoint:
     damping: float
     mimic: bool
     armature: float = 0.0   # kg m^2 (kg for a slide): reflected rotor inertia, from MJCF (URDF has none)
+    passive: bool = False   # no actuator drives it (MJCF: no actuator on it; URDF has no such notion)
+    stiffness: float = 0.0  # N m/rad (N/m): a spring about spring_ref, from MJCF (URDF has none)
+    spring_ref: float = 0.0  # rad (m), counted as the joint's angle is
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,7 @@ class RawRobot:
     root: str
     notes: tuple[str, ...] = ()  # things the reader tolerated, for Morphology.warnings
     zero_mass: tuple[str, ...] = ()  # links whose <mass> was 0 with a non-zero inertia (taken as massless)
+    planar_root: bool = False  # the file's root moves only in x, z and pitch (MJCF's slide x, slide z, hinge y)
 
 
 _ENCODINGS = ("utf-8", "utf-16-le", "utf-16-be", "utf-32-le", "utf-32-be")
