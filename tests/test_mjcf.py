@@ -525,3 +525,17 @@ def test_a_planar_root_is_planned_in_the_plane_only(tmp_path, capsys):
     assert cli_main(["plan", str(p), "--plane", "3d", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "planar root" in err and "--plane sagittal" in err and "Traceback" not in err
+
+
+def test_what_a_urdf_cannot_hold_survives_the_writer(tmp_path):
+    """A design sweep and a plan folder write a model as URDF + character file: passive joints, springs
+    and armature go into the character file, so the model read back is the same (equations included)."""
+    from urdf_io import load_toml, write_character
+
+    text = PASSIVE_WALKER.replace('<joint armature="0"/>', '<joint armature="0.02"/>')
+    m = load_character(write(tmp_path, text, "walker.xml"))
+    assert any(j.passive for j in m.joints) and all(j.armature == 0.02 for j in m.joints)
+    m2 = load_toml(write_character(m, tmp_path / "copy"))
+    assert m.differences(m2) == [] and m2.dynamics_key() == m.dynamics_key()
+    assert [(j.passive, j.stiffness, j.spring_ref, j.armature) for j in m2.joints] == \
+        [(j.passive, j.stiffness, j.spring_ref, j.armature) for j in m.joints]

@@ -35,6 +35,7 @@ class JointOverride:
     passive: bool | None = None      # True: no actuator (torque 0); False: driven, whatever the model file says
     stiffness: float | None = None   # N m/rad (N/m)
     spring_ref: float | None = None  # rad (m)
+    armature: float | None = None    # kg m^2 (kg): a drive's reflected rotor inertia
 
 
 @dataclass(frozen=True)
@@ -275,7 +276,8 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
                             origin_pos=as_vec3(To[:3, 3]), origin_rot=as_mat3(To[:3, :3]),
                             axis=as_vec3(j.axis), lower=float(lower), upper=float(upper),
                             velocity=float(velocity), effort=float(effort), damping=float(damping),
-                            kind=ov.kind, armature=float(j.armature), passive=bool(passive),
+                            kind=ov.kind, armature=float(ov.armature if ov.armature is not None else j.armature),
+                            passive=bool(passive),
                             stiffness=float(stiffness), spring_ref=float(spring_ref) if stiffness else 0.0))
 
     if big_effort:

@@ -18,6 +18,7 @@ bare model file, and an MJCF's 'home' keyframe is the start pose unless ``[initi
     [joints.toe]
     passive = true                       # no actuator: torque 0 (an MJCF joint no actuator drives is one)
     stiffness = 2.0; spring_ref = 0.0    # N m/rad about rad: a spring on the joint (MJCF's stiffness, springref)
+    armature = 0.01                      # kg m^2: a drive's reflected rotor inertia (MJCF's armature)
     [initial]
     joints = { left_knee = 0.4 }         # rad (m for prismatic)
     base_height = 0.12                   # m; default: lowered until the lowest contact touches z = 0
@@ -93,7 +94,8 @@ def read_model(path: Path, *, guess: bool = True,
 
 TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning"}
 CONTACT_KEYS = {"link", "point", "name"}
-JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping", "passive", "stiffness", "spring_ref"}
+JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping", "passive", "stiffness", "spring_ref",
+              "armature"}
 INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
@@ -389,8 +391,9 @@ def load_toml(path: str | Path) -> Morphology:
         if bend not in ("positive", "negative"):
             raise E.CharacterFileError(file, where + ".bend", f"'{bend}' is not positive or negative")
         kw = {k: _num(spec[k], file, f"{where}.{k}")
-              for k in ("lower", "upper", "effort", "velocity", "damping", "stiffness", "spring_ref") if k in spec}
-        for k in ("effort", "velocity", "damping", "stiffness"):
+              for k in ("lower", "upper", "effort", "velocity", "damping", "stiffness", "spring_ref", "armature")
+              if k in spec}
+        for k in ("effort", "velocity", "damping", "stiffness", "armature"):
             if k in kw and kw[k] < 0:
                 raise E.LimitError(file, f"{where}.{k}", f"{kw[k]} is negative")
         if "passive" in spec:

@@ -134,8 +134,16 @@ def character_toml(m: Morphology, urdf_name: str) -> str:
         lines += ["[[contacts]]", f"link = {_toml_value(c.body)}",
                   f"point = {_toml_value([float(x) for x in c.point])}", f"name = {_toml_value(c.name)}", ""]
     for j in m.joints:
-        if j.kind != "plain":
-            lines += [f"[joints.{_toml_key(j.name)}]", f"kind = {_toml_value(j.kind)}", ""]
+        # what a URDF cannot hold: the joint's kind, no actuator, a spring, a drive's armature
+        keys = [f"kind = {_toml_value(j.kind)}"] if j.kind != "plain" else []
+        if j.passive:
+            keys.append("passive = true")
+        if j.stiffness:
+            keys += [f"stiffness = {_toml_value(float(j.stiffness))}", f"spring_ref = {_toml_value(float(j.spring_ref))}"]
+        if j.armature:
+            keys.append(f"armature = {_toml_value(float(j.armature))}")
+        if keys:
+            lines += [f"[joints.{_toml_key(j.name)}]", *keys, ""]
     lines.append("[initial]")
     lines.append("joints = { " + ", ".join(f"{_toml_key(k)} = {float(v)!r}" for k, v in m.initial_joints) + " }")
     if m.initial_base_height is not None:
