@@ -20,7 +20,6 @@ _ITER_LINE = re.compile(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+([-+0-9.eE]+)\s+([-+0-9.
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Stopped_Within_Tolerance")
 ACCEPT_VIOL = 10.0    # an accept test is tried at iterates whose rows are within this x constr_viol_tol ...
 ACCEPT_EVERY = 5      # ... at most every this many iterations (it costs a residual check)
-KEEP_EVERY = 10       # a ``keep`` test is tried at most every this many iterations
 
 
 @dataclass
@@ -38,8 +37,6 @@ class SolveOutcome:
     lam_x: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
     t_first: float | None = None      # time.monotonic() of the first iterate (None: there was none)
-    kept: np.ndarray | None = None    # the last iterate that ``keep`` passed (None: none did, or no test)
-    kept_iteration: int = 0
 
     @property
     def halted(self) -> bool:
@@ -56,16 +53,13 @@ class _Monitor(ca.Callback):
     """IPOPT iteration callback: keeps the latest iterate, stops on Ctrl-C or a wall-clock limit."""
 
     def __init__(self, nx: int, ng: int, stop: threading.Event, deadline: float | None, eps_index: int,
-                 report, target: tuple | None = None, accept=None, keep: tuple | None = None):
+                 report, target: tuple | None = None, accept=None):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.stop, self.deadline = nx, ng, stop, deadline
         self.eps_index, self.report = eps_index, report
         self.target = target          # (eps, lbg, ubg, constraint tolerance): stop once an iterate meets it
         self.accept = accept          # x -> bool: also stop at an iterate with eps on target, rows within
         self.last_accept_try = -ACCEPT_EVERY   # ACCEPT_VIOL x the tolerance, that it accepts
-        self.keep = keep              # (test x -> bool, lbg, ubg, tolerance): remember the last iterate with rows
-        self.kept, self.kept_iteration = None, 0   # within ACCEPT_VIOL x the tolerance that the test passes
-        self.last_keep_try = 0
         self.x = None
         self.iters = 0
         self.timed_out = False
@@ -104,13 +98,6 @@ class _Monitor(ca.Callback):
         if self.deadline is not None and time.monotonic() > self.deadline:
             self.timed_out = True
             return [1]
-        if self.keep is not None and self.iters - self.last_keep_try >= KEEP_EVERY:
-            test, lbg, ubg, tol = self.keep
-            g = np.array(arg[2]).ravel()
-            if max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0))) <= ACCEPT_VIOL * tol:
-                self.last_keep_try = self.iters
-                if test(self.x):
-                    self.kept, self.kept_iteration = self.x.copy(), self.iters - 1
         if self.target is not None:
             eps, lbg, ubg, tol = self.target
             g = np.array(arg[2]).ravel()
@@ -169,14 +156,12 @@ class _Progress:
 def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Path, label: str,
           mu_init: float | None = None, stop: threading.Event | None = None, deadline: float | None = None,
           quiet: bool = False, eps_target: float | None = None, lam: tuple[np.ndarray, np.ndarray] | None = None,
-          accept=None, keep=None) -> SolveOutcome:
+          accept=None) -> SolveOutcome:
     """Solve ``nlp`` (objective ``f`` if given) from ``x0``, writing IPOPT's log to ``log_path``.
     ``eps_target``: stop, successfully, at the first iterate with eps at most this and every
     constraint within ``constr_viol_tol``; with ``accept`` (x -> bool) also at the first with eps at
     most that, every constraint within ``ACCEPT_VIOL`` x ``constr_viol_tol`` and ``accept(x)`` true
-    (tried every ``ACCEPT_EVERY`` iterations). ``keep`` (x -> bool): the outcome's ``kept`` is the last
-    iterate with every constraint within ``ACCEPT_VIOL`` x ``constr_viol_tol`` that ``keep`` passes (tried
-    every ``KEEP_EVERY`` iterations), for a solve that may stop short of its optimum. ``lam``: (lam_x, lam_g), the
+    (tried every ``ACCEPT_EVERY`` iterations). ``lam``: (lam_x, lam_g), the
     multipliers of a nearby problem's solution ``x0``: IPOPT starts from them (warm_start_init_point)
     and moves ``x0`` off its bounds by 1e-9 only (its default push of 1e-2 scatters a warm start's
     resting contacts and zero forces; without multipliers a small push stalls it at the bounds)."""
@@ -186,8 +171,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     eps_index = nlp.vars.slice("eps").start
     target = None if eps_target is None else (eps_target, nlp.lbg, nlp.ubg, s.constr_viol_tol)
     monitor = _Monitor(nlp.vars.n, nlp.ng, stop, deadline, eps_index, progress, target,
-                       accept if eps_target is not None else None,
-                       None if keep is None else (keep, nlp.lbg, nlp.ubg, s.constr_viol_tol))
+                       accept if eps_target is not None else None)
     opts = {
         "ipopt.linear_solver": s.linear_solver,
         "ipopt.tol": s.tol,
@@ -245,8 +229,7 @@ def solve(nlp: NLP, x0: np.ndarray, *, f=None, lbw=None, ubw=None, log_path: Pat
     return SolveOutcome(x=x, status=status, success=status in SUCCESS, iterations=int(st.get("iter_count", 0)),
                         wall=wall, interrupted=interrupted and not monitor.timed_out, t_eval=t_eval, t_setup=t_setup,
                         t_ipopt=max(0.0, wall - t_eval), lam_g=np.array(res["lam_g"]).ravel(),
-                        lam_x=np.array(res["lam_x"]).ravel(), t_first=monitor.t_first, kept=monitor.kept,
-                        kept_iteration=monitor.kept_iteration,
+                        lam_x=np.array(res["lam_x"]).ravel(), t_first=monitor.t_first,
                         stats={k: v for k, v in st.items() if isinstance(v, (int, float, str, bool))})
 
 

@@ -578,11 +578,8 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
         # (Finger Runner cycle 192 against 234 iterations, cost of transport 0.54 against 0.82;
         # Canine cycle 86 against 89, 0.96 against 1.12; bench/NOTES.md)
         energy_nlp = _resettled(fine, max_iter=min(s.max_iter, ENERGY_MAX_ITER))
-        # its iterates on the way: the last that passes the report's check is a plan with less effort, kept
-        # should the stage stop at its budget (Go1's, A1's and Go2's ran to it, falling steadily in effort)
         oe = solve(energy_nlp, x, f=f2, lbw=lbw, ubw=ubw, log_path=logdir / "solver_energy.log", label="energy",
-                   mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam,
-                   keep=lambda xi: _passes_check(s, fine, dyn, m, xi))
+                   mu_init=1e-6 if lam is not None else 1e-4, stop=stop, deadline=deadline, quiet=quiet, lam=lam)
         stages.append(_stage("energy", s.nodes, oe, t_all, stage1_energy=stage1_energy,
                              stage1_eps=float(vals1["eps"][0])))
         _log(f"  energy stage: {oe.status} after {oe.iterations} iterations, {oe.wall:.1f} s", quiet)
@@ -595,11 +592,6 @@ def _planned(m: Morphology, s: PlanSettings, out: Path | None, *, warm_start: Tr
                  quiet)
         elif oe.success:
             x = oe.x
-        elif not oe.halted and (kept := _lower_effort(s, fine, dyn, m, traj1, stage1_energy, oe.kept)) is not None:
-            x = kept
-            stages[-1]["kept_iteration"] = oe.kept_iteration
-            status = f"{status} (energy stage: {oe.status}; its iterate {oe.kept_iteration}, which passes the check, kept)"
-            _log(f"  energy stage: its iterate {oe.kept_iteration} passes the check with less effort: kept", quiet)
         else:
             # at its iteration limit an iterate is not yet a plan: a 20-node plan's energy stage, which
             # converges after 180 iterations, broke a residual at every limit from 10 to 170
@@ -686,18 +678,6 @@ def _passes_check(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, x: np.ndarray) ->
     constr_viol_tol (its 1e-7 is 10x inside the residuals' 1e-6)."""
     res = _residuals(s, nlp, dyn, trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task))
     return all(res.within_tolerance().values())
-
-
-def _lower_effort(s: PlanSettings, nlp: NLP, dyn: Dynamics, m, traj1: Trajectory, energy1: float,
-                  x: np.ndarray | None) -> np.ndarray | None:
-    """``x``, an energy-stage iterate that passed the check, when it needs less effort than the stage-1
-    plan ``traj1`` and breaks no residual that plan meets; else None."""
-    if x is None:
-        return None
-    traj = trajectory_from_values(m, nlp, nlp.vars.unpack(x), s.task)
-    if effort_energy(traj) >= energy1 or _breaks_a_residual(_residuals(s, nlp, dyn, traj1), _residuals(s, nlp, dyn, traj)):
-        return None
-    return x
 
 
 def _breaks_a_residual(before, after) -> bool:

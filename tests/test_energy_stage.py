@@ -77,20 +77,3 @@ def test_the_energy_stage_stops_at_its_budget_and_the_plan_keeps_its_stage1_resu
     assert r.converged and "energy stage: Maximum_Iterations_Exceeded; stage-1 result kept" in r.status
     assert r.report["effort_energy"] == pytest.approx(st["stage1_energy"], rel=1e-9)
 
-
-
-def test_an_energy_stage_at_its_budget_keeps_its_last_iterate_that_passes_the_check(tmp_path, monkeypatch):
-    """On the way the stage's iterates pass the report's check now and then, each with less effort than
-    the last: at its budget the last of those is the plan (Go1's, A1's and Go2's stages ran to the budget
-    with their effort falling steadily, and all of it was thrown away)."""
-    import planner.plan as P
-    from planner.settings import PlanSettings
-
-    monkeypatch.setattr(P, "ENERGY_MAX_ITER", 60)
-    r = P.plan(load_character("finger_runner"), PlanSettings(nodes=20, distance=0.4, energy_stage=True), tmp_path,
-               quiet=True)
-    st = r.report["stages"][-1]
-    assert st["stage"] == "energy" and st["status"] == "Maximum_Iterations_Exceeded"
-    assert 0 < st["kept_iteration"] < 60 and f"its iterate {st['kept_iteration']}, which passes the check, kept" in r.status
-    assert r.converged and all(r.report["within_tolerance"].values())
-    assert r.report["effort_energy"] < 0.9 * st["stage1_energy"]
