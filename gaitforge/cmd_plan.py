@@ -381,7 +381,9 @@ def unmapped_joints_note(m, servo_map, mode: str) -> str | None:
         return None
     what = ", ".join(f"{j.name} (passive)" if j.passive else f"{j.name} ({j.effort:g} N m)" if j.name in moving
                      else f"{j.name} (held)" for j in free)
-    return (f"{servo_map.source}: no servo for {what}: planned at the model's torque limit; `gaitforge play` "
+    passive = any(j.passive for j in free)
+    return (f"{servo_map.source}: no servo for {what}: planned at the model's torque limit"
+            f"{' (a passive one with none)' if passive else ''}; `gaitforge play` "
             "refuses a joint neither mapped nor in the map's 'ignore'")
 
 

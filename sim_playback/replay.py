@@ -507,6 +507,20 @@ def _ignore(_msg) -> None:
     return None
 
 
+def _other_warnings(mujoco, data) -> str:
+    """MuJoCo's warnings of the replay other than those on which it resets (said as a fall), as '; MuJoCo
+    warned: NAME x N, ...' (empty when none): step_once keeps them off stderr, so the report says them."""
+    said = []
+    for w in mujoco.mjtWarning.__members__.values():
+        name = w.name
+        if name in _RESET_WARNINGS or name == "mjNWARNING":
+            continue
+        n = int(data.warning[int(w)].number)
+        if n:
+            said.append(f"{name.removeprefix('mjWARN_')} x {n}")
+    return f"; MuJoCo warned: {', '.join(said)}" if said else ""
+
+
 def _reset_by_mujoco(mujoco, data, t_before: float, warned_before: int, dt: float) -> bool:
     """Whether the last step (from time ``t_before``, of ``dt`` s, with ``warned_before`` = _warnings
     before it) made MuJoCo reset the simulation: on NaN, Inf or huge positions, velocities or
@@ -622,7 +636,8 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
     base_a = np.array(base)
     found, agree = _contact_match(traj, fn_plan, ts_a, np.array(cfrc), np.array(cpos), fell_at)
     return ReplayReport(
-        control=ctl.name, settings=settings, kp=kp, kd=kd, control_detail=ctl.describe(), t=ts_a, base_pos=base_a,
+        control=ctl.name, settings=settings, kp=kp, kd=kd, control_detail=ctl.describe() + _other_warnings(mujoco, data),
+        t=ts_a, base_pos=base_a,
         base_pos_plan=plan_base, body_pos=np.array(bodies), contact_pos=np.array(cpos),
         contact_force=np.array(cfrc), joint_error=np.array(jerr), torque=np.array(torq), push_impulse=impulse,
         planned_distance=float(traj.base_pos[-1, 0] - traj.base_pos[0, 0]),
@@ -1014,9 +1029,12 @@ def _held_check(report: dict | None) -> Check | None:
         j = joints[n]
         lim = j.get("effort_limit_Nm")
         parts.append(f"{n} {j['peak_abs_torque_Nm']:.3g}" + (f" of {lim:.3g}" if lim else " of 0, passive" if lim == 0 else ""))
+    passive = any(joints[n].get("effort_limit_Nm") == 0 for n in over)
+    fix = ("plan in 3d (--plane 3d), or drive the passive joint ([joints.NAME] passive = false and an effort in a "
+           "character file)" if passive else "plan in 3d (--plane 3d), or give the joint its real limit")
     return Check("held", False, f"holding {', '.join(parts)}{' ...' if len(over) > 4 else ''} (N m) still needs more "
                  "than its limit, by the plan's 3D inverse dynamics (the replays weld held joints, so they cannot show "
-                 "it): plan in 3d (--plane 3d), or give the joint its real limit")
+                 f"it): {fix}")
 
 
 def _plan_check(report: dict | None, integrator: str) -> Check:

@@ -101,7 +101,11 @@ class ContactQP(_Law):
         eff = traj.joint_effort_max[self.jcols - nb]
         ok = np.isfinite(eff) & (eff > 0)
         self.t_scale = np.where(ok, eff, self.mg * length)
-        self.t_max = np.where(ok & clip, eff * effort_scale, np.where(eff == 0, 0.0, 1e9))   # 0: passive
+        # a passive joint (effort 0): its torque variable is left out of the dynamics rows (its column of
+        # S is zero), unbounded, and never applied; bounded at 0 instead it made DAQP fail most solves
+        self.passive = eff == 0
+        self.t_max = np.where(ok & clip, eff * effort_scale, 1e9)
+        self.t_out = np.where(self.passive, 0.0, self.t_max)     # what is applied: passive joints get 0
         self.tau_plan = traj.tau[:, self.jcols - nb] * torque_scale
         self.f_plan = np.asarray(traj.contact_force, dtype=float)          # (N, nc, 3) N
         from planner.loads import normal_forces
@@ -122,7 +126,7 @@ class ContactQP(_Law):
         self.k_contact = CONTACT_RATE * w0
         self._S = np.zeros((nv, na))
         for i, d in enumerate(self.jv_adr):
-            self._S[d, i] = 1.0
+            self._S[d, i] = 0.0 if self.passive[i] else 1.0
         self._v_of_col = plant.dof_idx[self.cols]
         self._base_dofs = self._v_of_col[is_base]
         self.qp = ca.conic("wbc", QP_SOLVER, {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)},
@@ -293,9 +297,9 @@ class ContactQP(_Law):
         if not stats.get("success", True) or not np.all(np.isfinite(x)):
             self.failures += 1
             self.last = None
-            return np.clip(self.tau_plan[k], -self.t_max, self.t_max)
+            return np.clip(self.tau_plan[k], -self.t_out, self.t_out)
         self.last = (x[ia], x[it], x[nv + na:].reshape(nc, 3))     # a, tau, f of this step's QP
-        return np.clip(x[it], -self.t_max, self.t_max)
+        return np.clip(x[it], -self.t_out, self.t_out)
 
     # ---- what the replay asks of every law ----------------------------------------------------------
     def dof_gains(self, nv: int) -> tuple[np.ndarray, np.ndarray]:

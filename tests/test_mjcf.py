@@ -4,7 +4,9 @@ ctrlrange), loaded into the Morphology and checked against MuJoCo's own compile 
 from __future__ import annotations
 
 import math
+import re
 import textwrap
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -333,6 +335,14 @@ def test_planar_root_models_plan_one_metre(tmp_path, text):
         assert np.ptp(tr.q[:, tr.n_base + i]) > 0.05            # it moves, by the body's dynamics
         mm = build_model(m, tr, ReplaySettings(), 0.5)
         assert mm.model.jnt_stiffness[mm.model.joint(n).id] == 20.0
+    if passive:
+        # the contact-aware QP leaves the passive torques out of its dynamics rather than fixing them at
+        # 0 (which made DAQP fail most of its solves, falling back to the planned torques)
+        from sim_playback.replay import length_scale, replay
+
+        rw = replay(tr, m, ReplaySettings(control="wbc"), length=length_scale(tr, r.report))
+        failed = re.search(r"(\d+) QPs failed", rw.control_detail)
+        assert failed is None or int(failed.group(1)) < 0.05 * len(rw.t) * 5, rw.control_detail
 
 
 def test_ranges_that_look_like_radians_under_the_degree_default_are_flagged(tmp_path):
@@ -466,6 +476,12 @@ def test_joints_no_actuator_drives_are_passive(tmp_path):
     j = {j.name: j for j in m.joints}
     assert j["r_ankle"].passive and j["r_ankle"].effort == 0 and not j["l_ankle"].passive
     assert "passive (no actuator)" in m.summary()
+    assert not any("closed chain" in w for w in m.warnings)
+    # an equality constraint (not modelled) may be what moves a passive joint: said
+    tied = WALKER.replace('<motor joint="r_ankle" gear="20" ctrlrange="-1 1"/>', '').replace(
+        "</actuator>", '</actuator>\n  <equality><joint joint1="r_ankle" joint2="l_ankle"/></equality>')
+    mt = load_character(write(tmp_path, tied, "tied.xml"))
+    assert any("planned as passive" in w and "closed chain" in w for w in mt.warnings)
     # a character file drives it again, or makes a URDF's joint passive; both at once is refused
     (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.r_ankle]\npassive = false\neffort = 5.0\n'
                                      '[joints.l_ankle]\npassive = true\nstiffness = 3.0\n')
@@ -476,6 +492,18 @@ def test_joints_no_actuator_drives_are_passive(tmp_path):
     raises(E.CharacterFileError, load_character, tmp_path / "c.toml", contains=["joints.l_ankle", "passive"])
     (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.l_ankle]\npassive = "yes"\n')
     raises(E.CharacterFileError, load_character, tmp_path / "c.toml", contains=["joints.l_ankle.passive", "true or false"])
+    # an effort in a character file drives a joint the model file left passive; a spring_ref alone is said
+    (tmp_path / "c.toml").write_text('mjcf = "walker.xml"\n[joints.r_ankle]\neffort = 4.0\nspring_ref = 0.2\n')
+    d = load_character(tmp_path / "c.toml")
+    assert not {j.name: j for j in d.joints}["r_ankle"].passive
+    assert any("r_ankle" in w and "spring_ref without a stiffness" in w for w in d.warnings)
+    # a design sweep's servo sets an effort on every joint: the servo drives the passive one too
+    from urdf_io.variants import set_joint_limits
+
+    s = {j.name: j for j in set_joint_limits(m, effort=1.5).joints}["r_ankle"]
+    assert not s.passive and s.effort == 1.5
+    with pytest.raises(ValueError, match="passive joint has no actuator"):
+        replace(j["r_ankle"], effort=2.0)
 
 
 def test_joint_springs_act_as_mujocos(tmp_path):
@@ -522,6 +550,15 @@ def test_a_planar_root_is_planned_in_the_plane_only(tmp_path, capsys):
     m = load_character(p)
     assert m.planar_root and not load_character(write(tmp_path, ANT, "ant.xml")).planar_root
     assert "sagittal only" in m.summary() and "(3d)" not in m.summary()
+    # the writer's URDF has a free root: its character file says the root is planar, and reads back so
+    from urdf_io import load_toml, write_character
+
+    copy = load_toml(write_character(m, tmp_path / "copy"))
+    assert copy.planar_root and m.differences(copy) == []
+    (tmp_path / "copy" / "bad.toml").write_text('urdf = "hopper.urdf"\nplanar_root = 1\n')
+    raises(E.CharacterFileError, load_toml, tmp_path / "copy" / "bad.toml", contains=["planar_root", "true or false"])
+    (tmp_path / "h.toml").write_text('mjcf = "hopper.xml"\nplanar_root = false\n')
+    raises(E.CharacterFileError, load_toml, tmp_path / "h.toml", contains=["planar_root", "cannot be false"])
     assert cli_main(["plan", str(p), "--plane", "3d", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "planar root" in err and "--plane sagittal" in err and "Traceback" not in err

@@ -247,7 +247,8 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
         if not pts:
             pts = [_compose(world[b], body_by_name[b].com) for b in below]
         lever = max(float(np.linalg.norm(p - origin_w)) for p in pts)
-        passive = ov.passive if ov.passive is not None else j.passive
+        # an effort in the character file drives a joint the model file left passive
+        passive = ov.passive if ov.passive is not None else (j.passive and ov.effort is None)
         if passive:
             effort = 0.0
         elif (ov.effort is None and effort and j.type != "prismatic" and lever >= 0.01
@@ -272,6 +273,8 @@ def build_morphology(raw: RawRobot, *, name: str | None = None, contacts: list[C
         damping = ov.damping if ov.damping is not None else j.damping
         stiffness = ov.stiffness if ov.stiffness is not None else j.stiffness
         spring_ref = ov.spring_ref if ov.spring_ref is not None else j.spring_ref
+        if ov.spring_ref is not None and not stiffness:
+            warnings.append(f"joint '{j.name}': spring_ref without a stiffness: no spring (give stiffness = ...)")
         joints.append(Joint(name=j.name, type=jtype, parent=pb, child=j.child,
                             origin_pos=as_vec3(To[:3, 3]), origin_rot=as_mat3(To[:3, :3]),
                             axis=as_vec3(j.axis), lower=float(lower), upper=float(upper),

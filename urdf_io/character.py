@@ -7,6 +7,8 @@ bare model file, and an MJCF's 'home' keyframe is the start pose unless ``[initi
                                          # urdf = "hopper.xml" works too: an .xml is read as MJCF,
                                          # or as a URDF when its root element is <robot>)
     name = "finger_runner"
+    planar_root = true                   # the model moves only in x, z and pitch: sagittal plans only
+                                         # (an MJCF's slide x, slide z, hinge y root is read as one)
     [[contacts]]
     link = "left_tip"                    # a URDF link (may be one a fixed joint attaches)
     point = [0.0, 0.0, -0.05]            # m in that link's frame (default origin)
@@ -41,6 +43,7 @@ import math
 import os
 import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +83,6 @@ def read_model(path: Path, *, guess: bool = True,
     if not _as_mjcf(path):
         raw = read_robot(path)
         return raw, guess_contacts(raw) if guess else [], {}
-    from dataclasses import replace
 
     from urdf_io.mjcf_reader import read_mjcf
 
@@ -92,7 +94,7 @@ def read_model(path: Path, *, guess: bool = True,
     return (raw, [ContactSpec(link=l, point=p, name=n) for n, l, p in mj.guessed] if guess else [],
             dict(mj.start) if start else {})
 
-TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning"}
+TOP_KEYS = {"urdf", "mjcf", "name", "contacts", "joints", "initial", "planning", "planar_root"}
 CONTACT_KEYS = {"link", "point", "name"}
 JOINT_KEYS = {"kind", "bend", "lower", "upper", "effort", "velocity", "damping", "passive", "stiffness", "spring_ref",
               "armature"}
@@ -186,7 +188,6 @@ def load_character(character: str | Path) -> Morphology:
     """Load a character by bundled name or path (.toml, or a .urdf or MJCF .xml with or without a
     sibling .toml). A sibling NAME.toml is used only when it names this model file (and the model
     says so in its warnings); one that names another model is ignored, with a warning."""
-    from dataclasses import replace
 
     path = resolve(character)
     if path.suffix.lower() in MODEL_SUFFIXES:
@@ -224,7 +225,6 @@ def load_mjcf(path: str | Path, contacts: list[ContactSpec] | None = None) -> Mo
 def _with_guess_note(m: Morphology, guessed: bool, why: str = "no character file") -> Morphology:
     if not guessed:
         return m
-    from dataclasses import replace
 
     w = (f"{why}: contacts guessed at {', '.join(c.name for c in m.contacts)}" if m.contacts else
          f"{why} and no leaf link below the base: no contacts (write a NAME.toml beside it)")
@@ -453,6 +453,13 @@ def load_toml(path: str | Path) -> Morphology:
                 raise E.CharacterFileError(file, f"planning.{k}", f"{v!r} is above 1 (the share of an equal split "
                                            "of the body weight each contact carries)")
     raw, guessed, start = read_model(urdf_path, guess=guess, start=not init_joints)   # [initial] wins
+    if "planar_root" in doc:
+        if not isinstance(doc["planar_root"], bool):
+            raise E.CharacterFileError(file, "planar_root", f"{doc['planar_root']!r} is not true or false")
+        if raw.planar_root and not doc["planar_root"]:
+            raise E.CharacterFileError(file, "planar_root", f"the root of '{doc[key]}' moves only in x, z and pitch "
+                                       "(a planar root): it cannot be false")
+        raw = replace(raw, planar_root=doc["planar_root"])
     if guess:
         contacts = guessed
     init_joints = init_joints or start

@@ -371,8 +371,10 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
     names = [jnames[j] for j in undriven]
     listed = f"{', '.join(names[:6])}{', ...' if len(names) > 6 else ''}"
     if by_joint and undriven:
+        chains = (f"; the file's {model.neq} equality constraint(s), not modelled, may be what moves them (a closed "
+                  "chain): without them they hang free, so drive those in a character file") if model.neq else ""
         notes.append(f"{len(names)} joint(s) no actuator of the file drives, planned as passive (torque 0; "
-                     f"[joints.NAME] passive = false in a character file drives one): {listed}")
+                     f"[joints.NAME] passive = false in a character file drives one){chains}: {listed}")
     elif model.nu and undriven:
         notes.append(f"{len(names)} joint(s) no joint actuator of the file drives, planned as if driven (the file's "
                      f"tendon or site actuators are not modelled): {listed}")

@@ -58,6 +58,10 @@ class Joint:
     stiffness: float = 0.0      # N m/rad (N/m): a spring's torque -stiffness (q - spring_ref) on the joint
     spring_ref: float = 0.0     # rad (m)
 
+    def __post_init__(self):
+        if self.passive and self.effort != 0:
+            raise ValueError(f"joint {self.name!r}: a passive joint has no actuator, so its effort is 0, not {self.effort}")
+
 
 @dataclass(frozen=True)
 class Contact:
@@ -234,6 +238,8 @@ class Morphology:
             for a, b in zip(self.contacts, other.contacts):
                 if a.name != b.name or a.body != b.body or not _close(a.point, b.point, tol):
                     out.append(f"contact {a} != {b}")
+        if self.planar_root != other.planar_root:
+            out.append(f"planar_root {self.planar_root} != {other.planar_root}")
         if not _close(self.q0_joints(), other.q0_joints(), tol):
             out.append("initial joint positions differ")
         for f in ("initial_base_height", "initial_base_pitch"):

@@ -162,6 +162,7 @@ def set_joint_limits(m: Morphology, *, effort: float | None = None, velocity: fl
     kw = {}
     if effort is not None:
         kw["effort"] = _positive(effort, m, "servo effort")
+        kw["passive"] = False          # the servo drives it, a joint the model file left passive too
     if velocity is not None:
         kw["velocity"] = _positive(velocity, m, "servo velocity")
     return replace(m, joints=tuple(replace(j, **kw) if j.name in names else j for j in m.joints))

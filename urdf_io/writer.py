@@ -129,7 +129,10 @@ def _toml_value(v) -> str:
 
 
 def character_toml(m: Morphology, urdf_name: str) -> str:
-    lines = [f"urdf = {_toml_value(urdf_name)}", f"name = {_toml_value(m.name)}", ""]
+    lines = [f"urdf = {_toml_value(urdf_name)}", f"name = {_toml_value(m.name)}"]
+    if m.planar_root:                       # a URDF's root is free: the file says it moves in the plane
+        lines.append("planar_root = true")
+    lines.append("")
     for c in m.contacts:
         lines += ["[[contacts]]", f"link = {_toml_value(c.body)}",
                   f"point = {_toml_value([float(x) for x in c.point])}", f"name = {_toml_value(c.name)}", ""]
