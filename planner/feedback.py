@@ -158,7 +158,7 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
     """The plan's feedback law (``planner.gains.Gains``) and the linearisation it came from."""
     lin = linearise(traj, dyn, integrator, length, weights.contact_compliance)
     lay = dyn.layout
-    nq, nj = lay.nq, lay.nj
+    nq = lay.nq
     cols = layout_columns(traj, dyn)
     # the law drives the joints that have an actuator: a passive joint (effort limit 0) is left out of u
     drive = [i for i, n in enumerate(lay.joint_names) if traj.joint_effort_max[list(traj.tau_names).index(n)] != 0]
