@@ -395,6 +395,25 @@ def servo_torque_speed(servo_map) -> tuple[tuple[str, float], ...]:
     return tuple((s.joint, ActuatorParams.for_model(s.model).back_emf_nms) for s in servo_map.servos)
 
 
+def spring_note(m, s) -> str | None:
+    """A sentence naming the joint springs too quick for the plan's step (``fast_springs``), with the step
+    they need; None when there are none."""
+    if not any(j.stiffness for j in m.joints):
+        return None
+    from planner.dynamics import get_dynamics
+    from planner.nlp import initial_pose
+    from planner.step_accuracy import fast_springs
+
+    dyn = get_dynamics(m, s.mode)
+    fast = fast_springs(dyn, {j.name: j.stiffness for j in m.joints}, initial_pose(m, dyn, s.terrain), s.hm)
+    if not fast:
+        return None
+    need = 1.0 / max(w for _, w in fast)
+    what = ", ".join(f"{n} ({w / (2 * math.pi):.3g} Hz)" for n, w in fast[:4]) + (" ..." if len(fast) > 4 else "")
+    return (f"joint springs swing faster than a {s.hm * 1e3:g} ms step follows: {what}; the plan's steps will "
+            f"miss continuous time there: a step of at most {need * 1e3:.2g} ms (--hm) follows them")
+
+
 def model_notes(m, servo_map=None) -> list[str]:
     """The model's warnings, those on limits that read as placeholders first (a plan takes them at their
     word); with ``servo_map``, without the note on placeholder efforts: the servos cap the joints they
@@ -462,6 +481,10 @@ def _run(args, stop) -> int:
               "0.8 m above its feet up; --height-band, or height_band in the character file's [planning], to choose)",
               file=sys.stderr)
     s = fit_speed_limit(m, s, args)
+    if not args.quiet:
+        note = spring_note(m, s)
+        if note:
+            print(f"  {note}", file=sys.stderr)
     if smap is not None:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name

@@ -41,6 +41,22 @@ def nominal_step(length: float) -> float:
     return max(5e-4, math.floor(h / 5e-4 + 1e-9) * 5e-4)
 
 
+def fast_springs(dyn: Dynamics, stiffness: dict[str, float], q: np.ndarray, hm: float) -> list[tuple[str, float]]:
+    """(joint, omega rad/s) of each joint spring that swings faster than a step of ``hm`` s follows: omega
+    = sqrt(k / M_jj), k its stiffness (``stiffness`` by joint name) and M_jj the joint's own inertia at the
+    pose ``q`` (the dynamics' coordinates), with omega hm > 1. The h^STEP_ORDER rule of ``finer_step``
+    does not hold there: the walker of the tests with 20 N m/rad ankles on light feet missed the target by
+    the same 1.1e-3 rad median at 20 and 17.5 ms (bench/NOTES.md, twenty-third session)."""
+    lay = dyn.layout
+    M = np.array(dyn.mass_matrix(q))
+    out = []
+    for i, n in enumerate(lay.q_names[lay.n_base:], start=lay.n_base):
+        k = stiffness.get(n, 0.0)
+        if k > 0 and M[i, i] > 0 and math.sqrt(k / M[i, i]) * hm > 1.0:
+            out.append((n, math.sqrt(k / M[i, i])))
+    return out
+
+
 def finer_step(median: float, p90: float, hm: float, nodes: int, *, order: float = STEP_ORDER,
                safety: float = 0.9) -> tuple[float, int] | None:
     """The master step ``hm`` (s) and node count that should bring a plan's per-step joint error

@@ -576,3 +576,19 @@ def test_what_a_urdf_cannot_hold_survives_the_writer(tmp_path):
     assert m.differences(m2) == [] and m2.dynamics_key() == m.dynamics_key()
     assert [(j.passive, j.stiffness, j.spring_ref, j.armature) for j in m2.joints] == \
         [(j.passive, j.stiffness, j.spring_ref, j.armature) for j in m.joints]
+
+
+def test_springs_too_quick_for_the_step_are_named(tmp_path, capsys):
+    """A 20 N m/rad spring on a light foot swings at ~23 Hz: a 20 ms step cannot follow it (its steps miss
+    continuous time whatever the h^4 rule says), so plan names the joints and the step they need; with
+    that step, or without springs, nothing is said."""
+    from gaitforge.cmd_plan import spring_note
+    from planner.settings import PlanSettings
+
+    m = load_character(write(tmp_path, PASSIVE_WALKER, "walker.xml"))
+    note = spring_note(m, PlanSettings(hm=0.02))
+    assert note and "r_ankle" in note and "l_ankle" in note and "Hz" in note and "--hm" in note
+    need = float(note.split("at most ")[1].split(" ms")[0]) * 1e-3
+    assert 0.003 < need < 0.01
+    assert spring_note(m, PlanSettings(hm=0.9 * need)) is None
+    assert spring_note(load_character(write(tmp_path, WALKER, "plain.xml")), PlanSettings(hm=0.02)) is None
