@@ -161,8 +161,9 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
     nq = lay.nq
     cols = layout_columns(traj, dyn)
     # the law drives the joints that have an actuator: a passive joint (effort limit 0) is left out of u
-    drive = [i for i, n in enumerate(lay.joint_names) if traj.joint_effort_max[list(traj.tau_names).index(n)] != 0]
-    jc = [list(traj.tau_names).index(lay.joint_names[i]) for i in drive]
+    tn = list(traj.tau_names)
+    drive = [i for i, n in enumerate(lay.joint_names) if not traj.joint_passive[tn.index(n)]]
+    jc = [tn.index(lay.joint_names[i]) for i in drive]
     tau_max = np.where(np.isfinite(traj.joint_effort_max[jc]) & (traj.joint_effort_max[jc] > 0),
                        traj.joint_effort_max[jc], np.abs(traj.tau[:, jc]).max(axis=0) + 1.0)
     qw = np.zeros(nq)

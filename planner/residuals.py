@@ -135,7 +135,7 @@ def compute_residuals(traj: Trajectory, dyn: Dynamics, *, integrator: str, mu: f
         em = traj.joint_effort_max[i]
         if np.isfinite(em) and em > 0:
             lim = max(lim, float((np.abs(traj.tau[:, i]) - em).max()) / em)
-        elif em == 0 and len(traj.tau):        # a passive joint: any torque (N m) is over its limit
+        elif traj.joint_passive[i] and len(traj.tau):        # a passive joint: any torque (N m) is over its limit
             lim = max(lim, float(np.abs(traj.tau[:, i]).max()))
     return Residuals(max_dynamics_defect=dyn_def, max_integration_defect=int_def, max_complementarity=comp,
                      min_contact_height=hmin, min_body_height=_min_body_height(traj, dyn, q, edges),

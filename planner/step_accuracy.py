@@ -52,8 +52,9 @@ def fast_springs(dyn: Dynamics, stiffness: dict[str, float], q: np.ndarray, hm: 
     out = []
     for i, n in enumerate(lay.q_names[lay.n_base:], start=lay.n_base):
         k = stiffness.get(n, 0.0)
-        if k > 0 and M[i, i] > 0 and math.sqrt(k / M[i, i]) * hm > 1.0:
-            out.append((n, math.sqrt(k / M[i, i])))
+        omega = math.sqrt(k / M[i, i]) if k > 0 and M[i, i] > 0 else 0.0
+        if omega * hm > 1.0:
+            out.append((n, omega))
     return out
 
 

@@ -82,6 +82,11 @@ class Trajectory:
         """Number of floating-base entries at the start of ``q``."""
         return len(self.q_names) - len(self.tau_names)
 
+    @property
+    def joint_passive(self) -> np.ndarray:
+        """(nj,) bool: the passive joints (an effort limit of 0: no actuator), in ``tau_names`` order."""
+        return np.asarray(self.joint_effort_max) == 0
+
     def joint_q(self) -> np.ndarray:
         """(N+1, nj) joint positions in ``tau_names`` order."""
         return self.q[:, self.n_base:]

@@ -91,7 +91,8 @@ class JointPD(_Law):
         self.name = "pd" if (kp > 0 or kd > 0) else "open-loop"
         eff = traj.joint_effort_max[self.jcols - traj.n_base]
         limited = np.isfinite(eff) & (eff > 0) & clip
-        self.eff = np.where(eff == 0, 0.0, np.where(limited, eff * effort_scale, np.inf))   # 0: passive, no torque
+        passive = traj.joint_passive[self.jcols - traj.n_base]
+        self.eff = np.where(passive, 0.0, np.where(limited, eff * effort_scale, np.inf))   # passive: no torque
         self.kp, self.kd = float(kp), float(kd)
         self.tau_plan = traj.tau[:, self.jcols - traj.n_base] * torque_scale
 
@@ -133,7 +134,7 @@ class FeedbackLaw(_Law):
             raise GainsMismatchError(f"gains: its node times differ from the plan's by up to {off:.3g} s (a law "
                                      "of another plan)")
         active = [traj.q_names[c] for c in self.jcols]
-        driven = [n for c, n in zip(self.jcols, active) if traj.joint_effort_max[c - traj.n_base] != 0]
+        driven = [n for c, n in zip(self.jcols, active) if not traj.joint_passive[c - traj.n_base]]
         if sorted(gains.u_names) != sorted(driven) or len(set(gains.u_names)) != len(gains.u_names):
             raise GainsMismatchError(f"gains: actuate {', '.join(gains.u_names) or 'nothing'}, the plan's active "
                                      f"driven joints are {', '.join(driven) or 'none'}")

@@ -29,6 +29,7 @@ plan agree to centimetres.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -484,23 +485,39 @@ UNSTABLE_TEXT = ("the simulation went unstable (MuJoCo found huge accelerations 
 _RESET_WARNINGS = ("mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC")
 
 
+@functools.lru_cache(maxsize=None)
+def _reset_ids(mujoco) -> tuple[int, ...]:
+    """The indices of ``_RESET_WARNINGS`` in ``data.warning`` (looked up once: an enum lookup per step cost
+    more than the step)."""
+    return tuple(int(getattr(mujoco.mjtWarning, w)) for w in _RESET_WARNINGS)
+
+
 def _warnings(mujoco, data) -> int:
     """MuJoCo's count of the warnings on which it resets the simulation."""
-    return sum(int(data.warning[int(getattr(mujoco.mjtWarning, w))].number) for w in _RESET_WARNINGS)
+    return sum(int(data.warning[i].number) for i in _reset_ids(mujoco))
 
 
 def step_once(mujoco, model, data) -> bool:
-    """One ``mj_step``; True when MuJoCo reset the simulation in it (``_reset_by_mujoco``). Its warnings are
-    counted in ``data.warning`` and said by the replay's report; without the handler each would also go to
-    stderr and a MUJOCO_LOG.TXT in the user's folder (the handler is MuJoCo's process-wide one: put back)."""
+    """One ``mj_step``; True when MuJoCo reset the simulation in it (``_reset_by_mujoco``)."""
     t_before, warned = float(data.time), _warnings(mujoco, data)
-    old = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(_ignore)
-    try:
-        mujoco.mj_step(model, data)
-    finally:
-        mujoco.set_mju_user_warning(old)
+    mujoco.mj_step(model, data)
     return _reset_by_mujoco(mujoco, data, t_before, warned, float(model.opt.timestep))
+
+
+def quiet_warnings(fn):
+    """Decorator: MuJoCo's warnings stay off stderr and out of a MUJOCO_LOG.TXT in the user's folder while
+    ``fn`` runs; they are counted in ``data.warning`` and said by the replay's report. The handler is
+    MuJoCo's process-wide one, set once per call (not per step) and put back as found."""
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        mujoco = _mujoco()
+        old = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(_ignore)
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            mujoco.set_mju_user_warning(old)
+    return wrapped
 
 
 def _ignore(_msg) -> None:
@@ -509,7 +526,7 @@ def _ignore(_msg) -> None:
 
 def _other_warnings(mujoco, data) -> str:
     """MuJoCo's warnings of the replay other than those on which it resets (said as a fall), as '; MuJoCo
-    warned: NAME x N, ...' (empty when none): step_once keeps them off stderr, so the report says them."""
+    warned: NAME x N, ...' (empty when none): ``quiet_warnings`` keeps them off stderr, so the report says them."""
     said = []
     for w in mujoco.mjtWarning.__members__.values():
         name = w.name
@@ -531,6 +548,7 @@ def _reset_by_mujoco(mujoco, data, t_before: float, warned_before: int, dt: floa
     return _warnings(mujoco, data) > warned_before or float(data.time) < t_before + 0.5 * dt
 
 
+@quiet_warnings
 def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
            length: float | None = None, gains: Gains | None = None) -> ReplayReport:
     """Simulate ``traj`` in MuJoCo for its duration under ``settings`` (control, model error), with the
@@ -700,6 +718,7 @@ class LocalReport:
                 "base_moved_per_L": stats(self.base_moved), "ok": self.ok}
 
 
+@quiet_warnings
 def replay_local(traj: Trajectory, morph: Morphology, settings: ReplaySettings = ReplaySettings(), *,
                  length: float | None = None, horizon: float | None = None, every: int = 5,
                  gains: Gains | None = None) -> LocalReport:

@@ -24,7 +24,7 @@ import numpy as np
 from planner.dynamics import GRAVITY
 from planner.trajectory import Trajectory
 from sim_playback.replay import (UNSTABLE_TEXT, ReplaySettings, _angle_between, _mujoco, build_model,
-                                 press_loaded_contacts, pressed_contacts, step_once)
+                                 press_loaded_contacts, pressed_contacts, quiet_warnings, step_once)
 from urdf_io.morphology import Morphology
 
 FALL_CHECK_S = 0.002       # s between fall checks (and checks for limbs on the ground)
@@ -183,6 +183,7 @@ class ServoPlant:
         self.model.dof_damping[d] = self._damping0[i] + damping
         self._mj.mj_forward(self.model, self.data)
 
+    @quiet_warnings
     def step(self, tau) -> None:
         data = self.data
         data.qfrc_applied[:] = 0.0

@@ -103,7 +103,7 @@ class ContactQP(_Law):
         self.t_scale = np.where(ok, eff, self.mg * length)
         # a passive joint (effort 0): its torque variable is left out of the dynamics rows (its column of
         # S is zero), unbounded, and never applied; bounded at 0 instead it made DAQP fail most solves
-        self.passive = eff == 0
+        self.passive = traj.joint_passive[self.jcols - nb]
         self.t_max = np.where(ok & clip, eff * effort_scale, 1e9)
         self.t_out = np.where(self.passive, 0.0, self.t_max)     # what is applied: passive joints get 0
         self.tau_plan = traj.tau[:, self.jcols - nb] * torque_scale

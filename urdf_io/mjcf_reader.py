@@ -289,9 +289,9 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
     R_root = _quat_mat(model.body_quat[rb])
     anchor = np.zeros(3)
     types = [int(model.jnt_type[j]) for j in root_joints]
-    passive = [jnames[j] for j in root_joints if model.dof_damping[model.jnt_dofadr[j]] or model.dof_armature[model.jnt_dofadr[j]]]
-    if passive:
-        notes.append(f"damping and armature of the root joints ignored: {', '.join(passive)}")
+    damped = [jnames[j] for j in root_joints if model.dof_damping[model.jnt_dofadr[j]] or model.dof_armature[model.jnt_dofadr[j]]]
+    if damped:
+        notes.append(f"damping and armature of the root joints ignored: {', '.join(damped)}")
     if types == [FREE]:
         notes.append(f"free joint '{jnames[root_joints[0]]}' of body '{bnames[rb]}': the floating base")
     elif not root_joints:
@@ -333,10 +333,9 @@ def _convert(model, mujoco, file: str, name: str) -> MJCFRobot:
     shifted = []
     # a joint no actuator drives is passive (torque 0), when the file's actuators all act on joints: one on
     # a tendon or a site may drive any joint, and then the joints are planned as driven (said below)
-    driven = {int(model.actuator_trnid[a, 0]) for a in range(model.nu)
-              if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
-    by_joint = model.nu > 0 and all(int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
-                                    for a in range(model.nu))
+    on_joints = [a for a in range(model.nu) if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)]
+    driven = {int(model.actuator_trnid[a, 0]) for a in on_joints}
+    by_joint = model.nu > 0 and len(on_joints) == model.nu
     undriven = [j for j in range(model.njnt) if j not in root_joints and j not in driven
                 and int(model.jnt_type[j]) in (HINGE, SLIDE) and not model.jnt_actfrclimited[j]]
     for b in subtree(rb):
