@@ -101,7 +101,7 @@ def cmd_schedule(args) -> int:
 
 def cmd_play(args) -> int:
     from gaitforge.servo_maps import load_servo_map
-    from hw_export.stream import dry_run
+    from hw_export.stream import StopSignal, dry_run
     from planner.schedule import Schedule
 
     if args.ramp is not None and not (math.isfinite(args.ramp) and 0 <= args.ramp <= 600):
@@ -117,23 +117,38 @@ def cmd_play(args) -> int:
     if args.dry_run:
         print(dry_run(sched, smap).text())
         return exitcodes.OK
+    if args.log and Path(args.log).exists():
+        print(f"gaitforge play: warning: {args.log} exists: overwriting it and its .summary.json", file=sys.stderr)
     # Ctrl-C and SIGTERM (kill, systemd stop) set an event that the player checks at every frame
-    # boundary, then takes the safe stop: torque off, log kept. A second Ctrl-C interrupts at once.
-    stop = threading.Event()
-
-    def request_stop(signum, _frame):
-        if stop.is_set():
-            raise KeyboardInterrupt
-        stop.reason = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
-        stop.set()
-
+    # boundary and before torque-on, then takes the safe stop: torque off, log kept. A second one before
+    # that stop has begun interrupts at once; once it has begun, none interrupts it (StopSignal).
+    stop = StopSignal()
     in_main = threading.current_thread() is threading.main_thread()
-    old = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
+    old = {sig: signal.signal(sig, stop.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
     try:
-        return _play(args, smap, sched, stop)
+        try:
+            return _play(args, smap, sched, stop)
+        except PlaybackInterrupted as e:     # reported here, while further signals are still only counted
+            print(f"gaitforge play: error: {e}", file=sys.stderr, flush=True)
+            if _is_the_command():
+                # the command was stopped by a signal and has reported; it ends now, before the handlers
+                # are put back: Python's teardown takes tens of ms, and the rest of a burst of signals (or
+                # a second Ctrl-C just after the safe stop) would end it by SIGINT/SIGTERM, not exit 4
+                from gaitforge.cli import _exit_now
+                _exit_now(exitcodes.INTERRUPTED)
+            return exitcodes.INTERRUPTED
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def _is_the_command() -> bool:
+    """True when this process is the ``gaitforge`` command itself (its ``__main__`` runs gaitforge's
+    ``main``), not a program or a test that calls ``main`` in-process."""
+    from gaitforge.cli import main
+    top = sys.modules.get("__main__")
+    spec = getattr(top, "__spec__", None)
+    return getattr(top, "main", None) is main or getattr(spec, "name", None) in ("gaitforge.cli", "gaitforge.__main__")
 
 
 def _check_sim_args(args) -> str | None:

@@ -90,3 +90,10 @@ class PlaybackInterrupted(HwExportError):
         super().__init__(message)
         self.frame = frame
         self.log_path = log_path
+
+
+class TorqueLost(HardwareFault):
+    """A servo's Torque Enable read back 0 mid-run while it still answers: it reset (a supply dip, a
+    brown-out) or shut down, and its joint went limp."""
+
+    fault = "torque lost (servo reset or shut down)"

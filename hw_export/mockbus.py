@@ -190,6 +190,8 @@ class EmulatedServo:
         self.last_t = now
         self.drop = False
         self.corrupt: int | None = 0                 # None: corrupt every reply; n: the next n
+        self.delays: list[float] = []                # s: hold back the next replies this long each
+        self.short = 0                               # the next n replies lose their parameters
         self.stalled = False
         self.stall_since: float | None = None
         self.reboot_pending = False
@@ -526,6 +528,22 @@ class MockBus:
             s.stalled = on
             s.stall_since = now if on else None
 
+    def delay_replies(self, dxl_id: int, delay_s: float, count: int = 1):
+        """Hold back the servo's next ``count`` status packets ``delay_s`` seconds each (a USB hiccup);
+        the bus is busy meanwhile, as with a real half-duplex line."""
+        with self._lock:
+            self._servos[dxl_id].delays.extend([float(delay_s)] * count)
+
+    def short_replies(self, dxl_id: int, count: int = 1):
+        """Send the servo's next ``count`` status packets without their parameters (valid CRC)."""
+        with self._lock:
+            self._servos[dxl_id].short = count
+
+    def brown_out(self, dxl_id: int):
+        """The servo restarts (a supply dip): RAM back to defaults, torque off; it answers as before."""
+        with self._lock:
+            self._servos[dxl_id].reset_ram()
+
     def clear_faults(self):
         with self._lock:
             for s in self._servos.values():
@@ -590,6 +608,9 @@ class MockBus:
             return None
         if servo.hardware_error:
             error |= ERRBIT_ALERT
+        if servo.short:
+            servo.short -= 1
+            params = b""
         pkt = bytearray(status_packet(servo.id, error, params))
         if servo.corrupt is None or servo.corrupt > 0:
             pkt[-1] ^= 0x5A
@@ -616,7 +637,10 @@ class MockBus:
             else:
                 replies = self._execute(pkt, now)
             out = []
+            hold = 0.0
             for s, err, params in replies:
+                if s.delays and not s.drop:
+                    hold = max(hold, s.delays.pop(0))
                 data = self._status_bytes(s, err, params)
                 if self.pace:   # each servo answers after its Return Delay Time, one after another
                     self._bus_free += 2e-6 * s.mem[9] + (len(data) * bt if data else 0.0)
@@ -626,6 +650,8 @@ class MockBus:
                 if s.reboot_pending:
                     s.reboot_pending = False
                     s.reset_ram()
+        if hold:
+            time.sleep(hold)
         if self.pace:
             # one sleep until the last reply has finished on the wire, then hand them all over: the
             # host sees the complete answer no earlier than real servos would deliver it

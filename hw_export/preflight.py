@@ -31,8 +31,10 @@ CURRENT_MARGIN = 1.5           # current_position: Goal Current (a limit) = marg
 CURRENT_FLOOR = 0.1            # ... with a floor of this fraction of the Current Limit
 EXTENDED_RANGE = 1_048_575     # position range of current-based position mode (pulses)
 CURRENT_START_TOL_RAD = 0.1   # rad: in mode "current" every joint must stand this close to frame 0 (no ramp)
+NO_RAMP_START_TOL_RAD = 0.1   # rad: with a ramp time of 0 every joint must stand this close to frame 0
 FEEDBACK_ADDR, FEEDBACK_SIZE = 126, 10   # present current/load, velocity, position
 STATUS_OVERHEAD = 11           # bytes of a status packet besides its data
+TORQUE_CHECK_BYTES = 14 + STATUS_OVERHEAD + 1   # a READ of Torque Enable (64) and its reply, on some ticks
 SYNC_OVERHEAD = 14             # bytes of a sync instruction besides its per-servo data
 
 
@@ -56,6 +58,7 @@ class WireBudget:
     read_bytes: int
     feedback_every: int
     mean_read_bytes: float = 0.0
+    check_bytes: int = TORQUE_CHECK_BYTES    # the player's occasional Torque Enable read-back (one servo)
 
     @property
     def byte_s(self) -> float:
@@ -75,8 +78,8 @@ class WireBudget:
 
     @property
     def feedback_tick_s(self) -> float:
-        """The busiest tick: the write plus the largest group's read."""
-        return self.write_s + self.read_s
+        """The busiest tick: the write, the largest group's read and a Torque Enable read-back."""
+        return self.write_s + self.read_s + self.check_bytes * self.byte_s
 
 
 @dataclass(frozen=True, eq=False)
@@ -251,8 +254,12 @@ def plan_playback(schedule: Schedule, smap: ServoMap) -> PlaybackPlan:
                         write_address=addr, write_size=size, budget=budget, start_ticks=ticks[0].copy())
 
 
-def check_bus(bus, plan: PlaybackPlan) -> None:
-    """Ping each servo, check its model number and configured position/current limits (torque off)."""
+def check_bus(bus, plan: PlaybackPlan, ramp_s: float | None = None) -> None:
+    """Ping each servo, check its model number and configured position/current limits (torque off).
+
+    With ``ramp_s == 0`` in a position mode, frame 0 is sent at once with an unlimited Profile Velocity:
+    each joint must then stand within :data:`NO_RAMP_START_TOL_RAD` of frame 0, or it is refused.
+    """
     from dynamixel_sdk import COMM_SUCCESS
     for i, s in enumerate(plan.servos):
         for _ in range(bus.retries + 1):
@@ -290,6 +297,8 @@ def check_bus(bus, plan: PlaybackPlan) -> None:
                                      f"{CURRENT_START_TOL_RAD:g} rad of the first frame, or play in "
                                      "\"current_position\", which ramps; before frame 0", joint=s.joint,
                                      servo_id=s.id)
+        if ramp_s == 0 and plan.mode != "current":
+            _check_no_ramp_start(bus, plan, i)
         if plan.mode != "position":
             limit = bus.read(s.id, 38, 2)
             col = np.abs(plan.goal_current[:, i])
@@ -298,6 +307,21 @@ def check_bus(bus, plan: PlaybackPlan) -> None:
                 raise PreflightError(f"{_where(s, k, plan.schedule)}: goal current {col[k]} units is over "
                                      f"the servo's configured Current Limit {limit}", joint=s.joint, frame=k,
                                      servo_id=s.id)
+
+
+def _check_no_ramp_start(bus, plan: PlaybackPlan, i: int) -> None:
+    """Refuse a ramp time of 0 when servo ``i`` stands more than NO_RAMP_START_TOL_RAD (joint rad) from
+    frame 0's position (the schedule's, without a feed-forward offset)."""
+    s = plan.servos[i]
+    present = bus.read(s.id, 132, 4, signed=True)
+    want = rad_to_ticks(float(plan.schedule.pos[0, plan.columns[i]]), s.offset_deg, s.direction)
+    off = s.direction * (present - int(want)) * 2 * math.pi / 4096
+    if abs(off) > NO_RAMP_START_TOL_RAD:
+        raise PreflightError(f"{_where(s)}: it stands {off:+.3f} rad from frame 0's position and the ramp time is "
+                             f"0 (--ramp 0 or ramp_s = 0), which sends frame 0 at once at the servo's full speed "
+                             f"(refused rather than slammed there): give a ramp time (--ramp 1, say) or pose the "
+                             f"robot within {NO_RAMP_START_TOL_RAD:g} rad of the first frame; before frame 0",
+                             joint=s.joint, servo_id=s.id)
 
 
 def usb_latency_warning(port: str) -> str | None:

@@ -222,6 +222,12 @@ def parse_servo_map(data: dict, source: str = "servos.toml") -> ServoMap:
         why = supply_out_of_range(servos, supply)
         if why:
             raise ServoMapError(f"{source}: 'supply_v' {why}")
+    owner: dict[int, str] = {}
+    for s in servos:
+        if s.id in owner:
+            raise ServoMapError(f"{source}: servos.{s.joint}.id: id {s.id} is already given to joint "
+                                f"'{owner[s.id]}'; every servo on a bus needs its own id (give one of them another)")
+        owner[s.id] = s.joint
     overlap = sorted(set(ignore) & {s.joint for s in servos})
     if overlap:
         raise ServoMapError(f"{source}: 'ignore' lists '{overlap[0]}', which is also mapped in [servos]")

@@ -18,9 +18,12 @@ With ``realtime=True`` (``gaitforge play --realtime``) the whole playback runs u
 the OS permits, with blocking reads so that nothing spins at real-time priority; on a busy machine this
 is what keeps the period error in the microseconds (bench/bench_servo.py).
 
-On a bus fault (no reply, CRC error, hardware error status, port failure) or Ctrl-C, torque is disabled on
-every mapped servo (reopening the port first if it failed), the log written so far is closed on disk and
-a typed error is raised whose message names the servo, the fault, the frame and the log path.
+On a bus fault (no reply, CRC error, hardware error status, port failure, a servo whose Torque Enable
+reads 0 mid-run) or Ctrl-C, torque is disabled on every mapped servo (reopening the port first if it
+failed), the log written so far is closed on disk and a typed error is raised whose message names the
+servo, the fault, the frame and the log path. Once that safe stop has begun, SIGINT/SIGTERM no longer
+interrupt it (see :class:`StopSignal`). A stop requested before torque is enabled ends the run there,
+torque never enabled.
 """
 from __future__ import annotations
 
@@ -29,8 +32,10 @@ import gc
 import json
 import math
 import os
+import signal
 import threading
 import time
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
@@ -38,7 +43,8 @@ from typing import Callable
 
 import numpy as np
 
-from hw_export.errors import HardwareFault, PlaybackAborted, PlaybackInterrupted, PortFault, PreflightError
+from hw_export.errors import (HardwareFault, PlaybackAborted, PlaybackInterrupted, PortFault, PreflightError,
+                              TorqueLost)
 from hw_export.models import MODE_CURRENT, MODE_CURRENT_POSITION, MODE_POSITION
 from hw_export.preflight import FEEDBACK_ADDR, FEEDBACK_SIZE, PlaybackPlan, check_bus, plan_playback
 from hw_export.sdkbus import SdkBus
@@ -49,6 +55,7 @@ from planner.schedule import Schedule
 
 RAMP_PEAK = 1.875                  # peak speed of a smoothstep over T is 1.875 x distance / T
 RAMP_SPEED_FRACTION = 0.5          # the ramp is lengthened to stay within this fraction of max speed
+TORQUE_CHECK_S = 0.25             # s: during play each servo's Torque Enable is read back about this often
 _MODE_VALUE = {"position": MODE_POSITION, "current_position": MODE_CURRENT_POSITION, "current": MODE_CURRENT}
 
 
@@ -155,17 +162,84 @@ def dry_run(schedule: Schedule, smap: ServoMap) -> DryRunReport:
                         period_ms=b.period_s * 1e3, ramp_s=smap.ramp_s)
 
 
-def default_log_path() -> Path:
-    return Path("runs") / f"play-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')}.csv"
+def default_log_path(folder: str | Path = "runs") -> Path:
+    """``folder/play-<UTC date-time to the microsecond>.csv``, with ``-2``, ``-3``... added when that
+    name (or its summary) is already taken: two runs never share a default log."""
+    stem = f"play-{datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S-%f')}"
+    path, n = Path(folder) / f"{stem}.csv", 1
+    while path.exists() or path.with_suffix(".summary.json").exists():
+        n += 1
+        path = Path(folder) / f"{stem}-{n}.csv"
+    return path
+
+
+class StopSignal(threading.Event):
+    """A stop requested from outside: install :meth:`on_signal` for SIGINT and SIGTERM and pass this as
+    :func:`play`'s ``stop``.
+
+    The first signal sets the event (``reason`` says which); the player sees it at the next frame
+    boundary, or before torque-on, and takes its safe stop. A second signal before that safe stop has
+    begun (a slow pre-flight, say) interrupts at once (KeyboardInterrupt, the same safe path). Once the
+    player has begun stopping (``stopping``) every further signal is only counted (``signals``): nothing
+    may cut the torque-off sequence or its report.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.reason: str | None = None
+        self.stopping = False
+        self.signals = 0
+
+    def on_signal(self, signum, _frame) -> None:
+        self.signals += 1
+        if self.stopping:
+            return
+        if self.is_set():
+            self.stopping = True
+            raise KeyboardInterrupt
+        self.reason = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+        self.set()
+
+
+def _begin_stop(stop) -> None:
+    """Mark ``stop`` (a :class:`StopSignal`, another event or None): the safe stop has begun."""
+    if stop is not None:
+        stop.stopping = True
+
+
+@contextmanager
+def _signals_held(stop):
+    """While the safe stop and its report run: SIGINT/SIGTERM are only noted (main thread; a caller's
+    handlers are put back afterwards), so that no KeyboardInterrupt can land inside the torque-off
+    sequence, its pauses or the summary."""
+    _begin_stop(stop)
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def note(_signum, _frame):
+        if stop is not None and hasattr(stop, "signals"):
+            stop.signals += 1
+    old = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            old[sig] = signal.signal(sig, note)
+        except (ValueError, OSError):
+            pass
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
 class _Log:
     """Commanded vs measured per joint, one row per frame, flushed as it goes."""
 
-    def __init__(self, path: Path, plan: PlaybackPlan):
+    def __init__(self, path: Path, plan: PlaybackPlan, exclusive: bool = False):
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(path, "w", newline="")
+        self._fh = open(path, "x" if exclusive else "w", newline="")     # x: a default name, never reused
         self._w = csv.writer(self._fh)
         head = ["frame", "t_sched_s", "t_sent_s", "late_ms"]
         for s in plan.servos:
@@ -276,6 +350,7 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
     port_name = port or smap.port
     if not port_name:
         raise PreflightError(f"no serial port: set 'port' in {smap.source} or pass --port")
+    default_log = log_path is None
     log_path = Path(log_path) if log_path is not None else default_log_path()
     ramp_s = smap.ramp_s if ramp_s is None else float(ramp_s)
     if not (math.isfinite(ramp_s) and 0.0 <= ramp_s <= 600.0):
@@ -288,19 +363,19 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
     except PortFault as e:
         raise PreflightError(f"pre-flight: {e}") from None
     log: _Log | None = None
-    state = {"frame": None, "phase": "setup"}
+    state = {"frame": None, "phase": "pre-flight", "torque_on": False, "stop": stop}
     try:
         try:
-            check_bus(bus, plan)
+            check_bus(bus, plan, ramp_s=ramp_s)
         except HardwareFault as e:
-            raise PreflightError(f"pre-flight: {e}", joint=e.joint, servo_id=e.servo_id) from None
-        log = _Log(log_path, plan)
+            raise PreflightError(f"pre-flight: {e}{_remedy(e)}", joint=e.joint, servo_id=e.servo_id) from None
+        _check_stop(stop)
+        log = _Log(log_path, plan, exclusive=default_log)
         prio = RealtimeSwitch(realtime)
         if prio.active:
             bus.blocking_reads()       # the SDK then waits for replies in select(), never spinning
         prio.fast()
         try:
-            state["stop"] = stop
             state["law"] = law
             summary = replace(_run(bus, plan, smap, log, ramp_s, spin_s, on_tick, state), realtime=prio.active)
         finally:
@@ -310,32 +385,40 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
     except PreflightError:
         raise
     except HardwareFault as f:
-        where = _where(state, schedule)
-        sent = _safe_stop(bus, ids, reopen=isinstance(f, PortFault) or not bus.is_open)
-        f.frame = state["frame"]
-        f.log_path = str(log_path) if log is not None else None
-        f.args = (f"{f} {where}; {_stop_text(sent, ids)}; log kept: {f.log_path}",)
-        _partial_summary(plan, smap, state, bus, log, str(f))
+        with _signals_held(stop):
+            where = _where(state, schedule)
+            sent = _safe_stop(bus, ids, reopen=isinstance(f, PortFault) or not bus.is_open)
+            f.frame = state["frame"]
+            f.log_path = str(log_path) if log is not None else None
+            f.args = (f"{f} {where}; {_stop_text(sent, ids)}; log kept: {f.log_path}",)
+            _partial_summary(plan, smap, state, bus, log, str(f))
         raise f
     except KeyboardInterrupt:
-        where = _where(state, schedule)
-        sent = _safe_stop(bus, ids, reopen=not bus.is_open)
-        why = getattr(state.get("stop"), "reason", None) or "Ctrl-C"
-        err = PlaybackInterrupted(f"interrupted ({why}) {where}; {_stop_text(sent, ids)}; log kept: "
-                                  f"{log_path if log is not None else None}", frame=state["frame"],
-                                  log_path=str(log_path) if log is not None else None)
-        _partial_summary(plan, smap, state, bus, log, str(err))
+        with _signals_held(stop):
+            why = getattr(stop, "reason", None) or "Ctrl-C"
+            kept = str(log_path) if log is not None else None
+            if not state["torque_on"]:           # nothing to stop: setup wrote Torque Enable 0 or never ran
+                err = PlaybackInterrupted(f"stopped ({why}) during {state['phase']}, torque never enabled; no "
+                                          f"frame was sent" + (f"; log: {kept}" if kept else ""),
+                                          frame=None, log_path=kept)
+            else:
+                where = _where(state, schedule)
+                sent = _safe_stop(bus, ids, reopen=not bus.is_open)
+                err = PlaybackInterrupted(f"interrupted ({why}) {where}; {_stop_text(sent, ids)}; log kept: "
+                                          f"{kept}", frame=state["frame"], log_path=kept)
+            _partial_summary(plan, smap, state, bus, log, str(err))
         raise err from None
     except Exception as e:   # anything else (the log's disk full, a bug): the same safe stop, never torque left on
-        where = _where(state, schedule)
-        sent = _safe_stop(bus, ids, reopen=not bus.is_open)
-        err = PlaybackAborted(f"playback aborted {where} by {type(e).__name__}: {e}; {_stop_text(sent, ids)}; "
-                              f"log kept: {log_path if log is not None else None}", frame=state["frame"],
-                              log_path=str(log_path) if log is not None else None)
-        try:
-            _partial_summary(plan, smap, state, bus, log, str(err))
-        except Exception:
-            pass
+        with _signals_held(stop):
+            where = _where(state, schedule)
+            sent = _safe_stop(bus, ids, reopen=not bus.is_open)
+            err = PlaybackAborted(f"playback aborted {where} by {type(e).__name__}: {e}; {_stop_text(sent, ids)}; "
+                                  f"log kept: {log_path if log is not None else None}", frame=state["frame"],
+                                  log_path=str(log_path) if log is not None else None)
+            try:
+                _partial_summary(plan, smap, state, bus, log, str(err))
+            except Exception:
+                pass
         raise err from e
     finally:
         if log is not None:
@@ -364,17 +447,27 @@ def _where(state: dict, schedule: Schedule) -> str:
     return f"during {state['phase']}"
 
 
+def _ids_text(ids) -> str:
+    return ", ".join(map(str, ids))
+
+
 def _stop_text(result: tuple[list[int], list[int]], ids: tuple[int, ...]) -> str:
+    """What the safe stop achieved: the ids torque-off was sent to, which of them did not confirm it
+    (named as such: a servo whose link is dead may still hold torque), and the ids it could not reach."""
     sent, confirmed = result
-    if set(sent) == set(ids):
-        text = "torque disabled on ids " + ", ".join(map(str, ids))
-        unconfirmed = [i for i in ids if i not in confirmed]
-        if unconfirmed:
-            text += " (not confirmed by " + ", ".join(map(str, unconfirmed)) + ")"
-        return text
+    unconfirmed = [i for i in ids if i in sent and i not in confirmed]
     missing = [i for i in ids if i not in sent]
-    return ("torque-off sent to ids " + (", ".join(map(str, sent)) or "none")
-            + "; COULD NOT reach ids " + ", ".join(map(str, missing)))
+    if not sent:
+        return "torque-off sent to ids none; COULD NOT reach ids " + _ids_text(missing)
+    text = "torque disabled on ids " + _ids_text([i for i in ids if i in sent])
+    if unconfirmed:
+        who = "id " if len(unconfirmed) == 1 else "ids "
+        text += (f" (torque-off sent to all; {who}{_ids_text(unconfirmed)} did NOT confirm it: no valid reply, so "
+                 f"{'it' if len(unconfirmed) == 1 else 'they'} may still hold torque; check, and set watchdog_ms "
+                 "in servos.toml so that a servo the host can no longer reach stops by itself)")
+    if missing:
+        text += "; COULD NOT reach ids " + _ids_text(missing)
+    return text
 
 
 def _safe_stop(bus: SdkBus, ids: tuple[int, ...], reopen: bool) -> tuple[list[int], list[int]]:
@@ -393,7 +486,17 @@ def _safe_stop(bus: SdkBus, ids: tuple[int, ...], reopen: bool) -> tuple[list[in
     return [], []
 
 
-def _setup(bus: SdkBus, plan: PlaybackPlan, smap: ServoMap):
+def _remedy(e: HardwareFault) -> str:
+    """What to do about a pre-flight bus fault (a hardware error latched before the run: reboot)."""
+    bits = getattr(e, "hardware_error", 0)
+    if not bits:
+        return ""
+    return ("; the error stays latched until the servo is rebooted: fix the cause, then reboot it (Reboot in "
+            "the Dynamixel Wizard, or power-cycle it) and run again")
+
+
+def _setup(bus: SdkBus, plan: PlaybackPlan, smap: ServoMap, state: dict):
+    """Configure every servo with torque off, then (unless a stop was requested) enable torque."""
     mode = _MODE_VALUE[plan.mode]
     for s in plan.servos:
         bus.write(s.id, 64, 1, 0)
@@ -405,6 +508,8 @@ def _setup(bus: SdkBus, plan: PlaybackPlan, smap: ServoMap):
             bus.write(s.id, 98, 1, smap.watchdog_ms // 20)
         if plan.mode != "current":
             bus.write(s.id, 108, 4, 0)                 # Profile Acceleration: unlimited
+    _check_stop(state.get("stop"))                     # a stop during setup: torque is never enabled
+    state["torque_on"] = True
     for s in plan.servos:
         bus.write(s.id, 64, 1, 1)
 
@@ -434,9 +539,12 @@ class _Record:
 def _run(bus: SdkBus, plan: PlaybackPlan, smap: ServoMap, log: _Log, ramp_s: float, spin_s: float,
          on_tick, state: dict) -> PlaySummary:
     rec = state["record"] = _Record(plan.schedule.n_frames, len(plan.servos))
-    _setup(bus, plan, smap)
+    state["phase"] = "setup"
+    _check_stop(state.get("stop"))
+    _setup(bus, plan, smap, state)
     if plan.mode != "current" and ramp_s > 0:
         state["phase"] = "ramp"
+        _check_stop(state.get("stop"))
         _ramp(bus, plan, ramp_s, spin_s, rec, state.get("stop"))
     state["phase"] = "play"
     frames = [plan.frame_bytes(k) for k in range(plan.schedule.n_frames)]     # encoded ahead of time
@@ -459,9 +567,47 @@ def _run(bus: SdkBus, plan: PlaybackPlan, smap: ServoMap, log: _Log, ramp_s: flo
 
 
 def _check_stop(stop: threading.Event | None) -> None:
-    """Turn a requested stop into the KeyboardInterrupt path, at a frame boundary (never mid-packet)."""
+    """Turn a requested stop into the KeyboardInterrupt path, at a frame boundary (never mid-packet);
+    from here on further signals are only counted (:class:`StopSignal`)."""
     if stop is not None and stop.is_set():
+        _begin_stop(stop)
         raise KeyboardInterrupt
+
+
+def torque_check_stride(plan: PlaybackPlan) -> int:
+    """Frames between two Torque Enable read-backs during play (one servo each, in turn), so that each
+    servo is read about every :data:`TORQUE_CHECK_S` seconds."""
+    return max(1, int(TORQUE_CHECK_S * plan.schedule.rate_hz / max(len(plan.servos), 1)))
+
+
+def _check_torque(bus: SdkBus, plan: PlaybackPlan, k: int, stride: int) -> None:
+    """At every ``stride``-th frame read one servo's Torque Enable (64); 0 means that it reset (a supply
+    dip, a brown-out) or shut down mid-run and went limp: :class:`TorqueLost`, the fault path's safe stop."""
+    if k % stride != stride - 1:
+        return
+    s = plan.servos[(k // stride) % len(plan.servos)]
+    if bus.read(s.id, 64, 1) != 1:
+        raise TorqueLost(f"{bus.who(s.id)}: Torque Enable reads 0 mid-run though the player enabled it (the "
+                         "servo reset, after a supply dip or brown-out, or shut down: its joint went limp; check "
+                         "its power supply, cable and connectors before running again)",
+                         servo_id=s.id, joint=s.joint)
+
+
+def _joint_cells(plan: PlaybackPlan, k: int, meas: dict, rec: _Record | None) -> list:
+    """Log cells of frame ``k`` per servo: commanded position/torque, then measured ones (or blanks)."""
+    sched = plan.schedule
+    cells: list = []
+    for i, c in enumerate(plan.columns):
+        cmd_pos, cmd_tau = float(sched.pos[k, c]), float(sched.tau[k, c])
+        got = meas.get(i)
+        if got is None:
+            cells += [cmd_pos, cmd_tau, None, None, None]
+        else:
+            p, v, tq = got
+            cells += [cmd_pos, cmd_tau, p, v, tq]
+            if rec is not None:
+                rec.tracking(i, p, cmd_pos)
+    return cells
 
 
 def _ramp(bus: SdkBus, plan: PlaybackPlan, ramp_s: float, spin_s: float, rec: _Record,
@@ -504,6 +650,7 @@ def _stream(bus: SdkBus, plan: PlaybackPlan, frames: list, log: _Log, spin_s: fl
     ids = plan.ids
     m = sched.n_frames
     everyone = tuple(range(len(ids)))
+    stride = torque_check_stride(plan)
     t0 = time.monotonic() + 0.002
     for k in range(m):
         state["frame"] = k
@@ -517,19 +664,16 @@ def _stream(bus: SdkBus, plan: PlaybackPlan, frames: list, log: _Log, spin_s: fl
         group = everyone if k == m - 1 else plan.feedback_group(k)
         meas = {}
         if group:
-            data = bus.sync_read(FEEDBACK_ADDR, FEEDBACK_SIZE, tuple(ids[i] for i in group))
+            try:
+                data = bus.sync_read(FEEDBACK_ADDR, FEEDBACK_SIZE, tuple(ids[i] for i in group))
+            except HardwareFault:
+                log.row(row + _joint_cells(plan, k, {}, None))       # the frame went out: log it
+                raise
             meas = _parse_feedback(plan, data, group)
             rec.feedback_reads += 1
-        for i, c in enumerate(plan.columns):
-            cmd_pos, cmd_tau = float(sched.pos[k, c]), float(sched.tau[k, c])
-            got = meas.get(i)
-            if got is None:
-                row += [cmd_pos, cmd_tau, None, None, None]
-            else:
-                p, v, tq = got
-                row += [cmd_pos, cmd_tau, p, v, tq]
-                rec.tracking(i, p, cmd_pos)
-        log.row(row)
+        log.row(row + _joint_cells(plan, k, meas, rec))
+        if k < m - 1:
+            _check_torque(bus, plan, k, stride)
         rec.t_done[k] = time.monotonic()
         if on_tick is not None:
             on_tick(k, bus)
@@ -542,6 +686,7 @@ def _stream_law(bus: SdkBus, plan: PlaybackPlan, law, log: _Log, spin_s: float, 
     ids = plan.ids
     everyone = tuple(range(len(ids)))
     limits = [s.model.initial("current_limit") for s in plan.servos]
+    stride = torque_check_stride(plan)
     t0 = time.monotonic() + 0.002
     for k in range(sched.n_frames):
         state["frame"] = k
@@ -568,6 +713,8 @@ def _stream_law(bus: SdkBus, plan: PlaybackPlan, law, log: _Log, spin_s: float, 
             row += [cmd_pos, float(u[i]), p, v, tq]
             rec.tracking(i, p, cmd_pos)
         log.row(row)
+        if k < sched.n_frames - 1:
+            _check_torque(bus, plan, k, stride)
         rec.t_done[k] = time.monotonic()
         if on_tick is not None:
             on_tick(k, bus)

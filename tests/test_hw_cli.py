@@ -107,8 +107,8 @@ def _close_players_port(mb):
 
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize("fault, code, words", [
-    (lambda mb: mb.drop_replies(3), 6, ["servo 3 (j03)", "no status packet"]),
-    (lambda mb: mb.corrupt_crc(2), 6, ["servo 2 (j02)", "CRC error"]),
+    (lambda mb: mb.drop_replies(3), 6, ["servo 3 (j03)", "no status packet", "id 3 did NOT confirm it"]),
+    (lambda mb: mb.corrupt_crc(2), 6, ["servo 2 (j02)", "CRC error", "id 2 did NOT confirm it"]),
     (lambda mb: mb.set_hardware_error(4, 0x20), 6, ["servo 4 (j04)", "overload"]),
     (_close_players_port, 6, ["port", "failed"]),
     (lambda mb: _thread.interrupt_main(), 4, ["interrupted"]),
@@ -126,6 +126,8 @@ def test_faults_through_the_cli(fast_sdk, files, capsys, fault, code, words):
     for w in words:
         assert w in err, err
     assert "torque disabled on ids 1, 2, 3, 4, 5, 6" in err and f"log kept: {log}" in err
+    if "NOT confirm" not in " ".join(words):
+        assert "NOT confirm" not in err, err
     assert log.exists() and len(log.read_text().splitlines()) > 10
 
 

@@ -66,8 +66,17 @@ def test_mapped_joint_missing_from_schedule():
 
 
 def test_duplicate_id():
+    """Bad input (exit 2) naming the file when servos.toml is read; plan_playback still refuses a map
+    built in code."""
+    from dataclasses import replace
+
+    from hw_export.errors import ServoMapError
+    with pytest.raises(ServoMapError, match=r"my\.toml: servos\.b\.id: id 1 is already given to joint 'a'"):
+        parse_servo_map({"servos": {"a": {"id": 1, "model": "XM430-W350"},
+                                    "b": {"id": 1, "model": "XM430-W350"}}}, source="my.toml")
     smap = parse_servo_map({"servos": {"a": {"id": 1, "model": "XM430-W350"},
-                                       "b": {"id": 1, "model": "XM430-W350"}}})
+                                       "b": {"id": 2, "model": "XM430-W350"}}})
+    smap = replace(smap, servos=(smap.servos[0], replace(smap.servos[1], id=1)))
     e = refuse(sine_schedule(("a", "b")), smap, "id 1", "'a'", "'b'")
     assert e.joint == "b" and e.servo_id == 1
 
