@@ -16,4 +16,22 @@ def register(sub) -> None:
 def run(args) -> int:
     m = load_character(args.character)
     print(m.summary())
+    print("  " + mirror_line(m))
     return exitcodes.OK
+
+
+def mirror_line(m) -> str:
+    """Whether ``m`` is its own mirror image (its cycles then mirror their halves by default), and if
+    not, why (``urdf_io.symmetry``)."""
+    from urdf_io.errors import AsymmetryError
+    from urdf_io.symmetry import mirror_of
+
+    try:
+        mi = mirror_of(m)
+    except AsymmetryError as e:
+        return f"mirror image: no ({e.element} {str(e).split(': ', 2)[-1].split(' (')[0]}): cycles are free"
+    pairs = sum(1 for i, t in enumerate(mi.joint) if t > i)
+    free = [m.joints[i].name for i, t in enumerate(mi.joint) if t < 0]
+    return (f"mirror image: yes, {pairs} joint pairs across the base's x-z plane"
+            + (f", {', '.join(free)} without a twin (moves freely)" if free else "")
+            + ": cycles mirror their halves (plan --no-symmetric for a free one)")

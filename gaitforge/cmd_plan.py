@@ -29,6 +29,13 @@ def register(sub) -> None:
     task.add_argument("--cycle", action="store_true", help="a periodic gait cycle that loops seamlessly")
     p.add_argument("--speed", type=float, help="cycle: average forward speed, m/s (default 1)")
     p.add_argument("--period", type=float, help="cycle: fixed period in s (default: free within the h band)")
+    sym = p.add_mutually_exclusive_group()
+    sym.add_argument("--symmetric", dest="symmetric", action="store_true", default=None,
+                     help="cycle: the second half period is the first mirrored, left and right swapped (walks, trots, "
+                          "paces: no leg limps); needs a body that is its own mirror image and an even --nodes "
+                          "(default: the character's [planning] symmetric, else on for a straight cycle of a body "
+                          "that is its own mirror image)")
+    sym.add_argument("--no-symmetric", dest="symmetric", action="store_false", help="cycle: no mirror rule")
     p.add_argument("--nodes", type=int, help="number of intervals N (default 150 for reach, 40 for cycle)")
     p.add_argument("--hm", type=float, help="master time step, s (default: the character file's, else 0.02 for "
                    "a body whose base stands 0.4 m or more above its feet, less for a smaller one, as the square "
@@ -183,7 +190,7 @@ def settings_from_args(m, args) -> PlanSettings:
         effort_fraction=args.effort_fraction, energy_stage=args.energy if args.energy is not None else d.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
-        terrain=terrain)
+        terrain=terrain, symmetric=_symmetric(args, m, cycle, nodes))
     try:
         return s.validate()
     except PlannerInputError as e:
@@ -252,6 +259,33 @@ def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool
     return s.with_(nodes=need).validate(), (
         f"{s.nodes} -> {need} nodes: {s.distance:g} m within Froude {s.max_froude:g} takes longer than "
         f"{s.nodes} nodes of {s.hm:g} s")
+
+
+def _symmetric(args, m, cycle: bool, nodes: int) -> bool:
+    """--symmetric as given (a reach refuses it); else for a cycle the character file's [planning]
+    symmetric; else on for a straight cycle (no --turn-rate) of an even number of steps by a body that is
+    its own mirror image (``urdf_io.symmetry``): the four characters' cycles converged in 0.34-0.78 of the
+    iterations with even loads and all passed `verify --perturb` (bench/NOTES.md, twenty-fourth session)."""
+    given = getattr(args, "symmetric", None)
+    if given is not None:
+        return bool(given)
+    if not cycle:
+        return False
+    if m.planning.symmetric is not None:
+        return m.planning.symmetric
+    return getattr(args, "turn_rate", None) in (None, 0.0) and nodes % 2 == 0 and mirrors(m)
+
+
+def mirrors(m) -> bool:
+    """Whether ``m`` is its own mirror image across its base's x-z plane (``urdf_io.symmetry``)."""
+    from urdf_io.errors import AsymmetryError
+    from urdf_io.symmetry import mirror_of
+
+    try:
+        mirror_of(m)
+    except AsymmetryError:
+        return False
+    return True
 
 
 def _froude(value: float | None) -> float | None:
@@ -481,6 +515,9 @@ def _run(args, stop) -> int:
               "0.8 m above its feet up; --height-band, or height_band in the character file's [planning], to choose)",
               file=sys.stderr)
     s = fit_speed_limit(m, s, args)
+    if s.symmetric and not args.quiet:
+        print("  mirror-symmetric cycle: the second half period is the first with left and right swapped"
+              + (" (--no-symmetric for a free one)" if getattr(args, "symmetric", None) is None else ""), file=sys.stderr)
     if not args.quiet:
         note = spring_note(m, s)
         if note:

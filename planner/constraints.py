@@ -326,6 +326,35 @@ def periodic_rows(Q, QD, T, q_names, speed: float, turn_rate: float = 0.0, grade
     return rows
 
 
+def symmetric_rows(Q, QD, H, FN, T, q_names, mirror, speed: float, grade: float = 0.0) -> list[Row]:
+    """A mirror-symmetric cycle: node k + N/2 is node k mirrored across the base's x-z plane (left and
+    right swapped, ``mirror`` a planner.symmetry.CoordinateMirror) and moved on by half the stride (base x
+    by speed x T / 2, on a slope of ``grade`` base z with it), for k = 0..N/2; step k + N/2 is as long as
+    step k and contact c carries there what its twin carried at step k. At k = N/2 the rows give the
+    loop (node N is node 0 moved by the stride), so they replace ``periodic_rows``; a joint without a twin
+    (sign 0: it carries no contact) only loops. Animals' and robots' walks, trots and paces have this
+    symmetry; without it the default cycles limped (the Humanoid's duty factors 0.15 and 0.45)."""
+    N = Q.shape[0] - 1
+    half = N // 2
+    names = list(q_names)
+    shift = {names.index("base_x"): speed, names.index("base_z"): grade * speed}
+    rows: list[Row] = []
+    for k in range(half + 1):
+        for i in range(len(names)):
+            if mirror.sign[i] == 0.0:
+                continue
+            t = int(mirror.twin[i])
+            rows.append(("symmetric", Q[k + half, i] - mirror.sign[i] * Q[k, t] - shift.get(i, 0.0) * T / 2, 0.0, 0.0))
+            rows.append(("symmetric", QD[k + half, i] - mirror.sign[i] * QD[k, t], 0.0, 0.0))
+    for i in range(len(names)):
+        if mirror.sign[i] == 0.0:
+            rows += [("periodic", Q[N, i] - Q[0, i], 0.0, 0.0), ("periodic", QD[N, i] - QD[0, i], 0.0, 0.0)]
+    rows.append(("symmetric", H[half:] - H[:half], 0.0, 0.0))
+    if FN.shape[1]:
+        rows.append(("symmetric", ca.vec(FN[half:, :] - FN[:half, list(mirror.contact)]), 0.0, 0.0))
+    return rows
+
+
 def loading_rate_rows(FN, H, hm: float, rate: float, cyclic: bool) -> list[Row]:
     """Each contact's normal force changes by at most ``rate`` body weights per second between steps:
     |fn[k+1] - fn[k]| <= rate hm (h[k] + h[k+1]) / 2 (linear rows). Feet load and unload over

@@ -158,6 +158,11 @@ def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
     N = s.nodes
     t = np.concatenate([[0.0], np.cumsum(g["h"] * s.hm)])
     omega = 2 * np.pi * 0.3 * np.sqrt(9.81 / nlp.scales.length)
+    if s.task == "cycle" and s.symmetric and t[-1] > 0:
+        # the two sides half a period apart mirror each other after half the cycle only with an odd
+        # number of strides in it: the nearest
+        strides = max(1, 2 * int(round((omega * t[-1] / (2 * np.pi) - 1) / 2)) + 1)
+        omega = 2 * np.pi * strides / t[-1]
     ramp = np.clip(t / 0.3, 0.0, 1.0) if s.task == "reach" else np.ones_like(t)
     dramp = np.where((t < 0.3) & (s.task == "reach"), 1 / 0.3, 0.0)
     P0 = np.array(dyn.contact_pos(nlp.q_init))

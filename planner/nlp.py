@@ -26,9 +26,10 @@ import casadi as ca
 import numpy as np
 
 from planner.constraints import (INTERVAL_FAMILIES, IntervalSymbols, landed_end_rows, load_share_rows,
-                                 loading_rate_rows, periodic_rows, standing_start_rows)
+                                 loading_rate_rows, periodic_rows, standing_start_rows, symmetric_rows)
 from planner.dynamics import GRAVITY, Dynamics
 from planner.settings import PlanSettings
+from planner.symmetry import coordinate_mirror
 from planner.terrain import FLAT, Terrain
 from planner.transcription import Transcription, get_transcription
 from urdf_io.morphology import Morphology
@@ -439,7 +440,13 @@ def build_nlp(m: Morphology, dyn: Dynamics, s: PlanSettings) -> NLP:
     # ---- rows outside the intervals: the task's ----------------------------------------------------
     T = s.hm * ca.sum1(H)
     row = N * n_k
-    task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed, s.turn_rate, s.terrain.grade) if s.task == "cycle" else []
+    if s.task == "cycle" and s.symmetric:
+        task_rows = symmetric_rows(Q, QD, H, mat("fn"), T, lay.q_names, coordinate_mirror(m, lay), s.speed,
+                                   s.terrain.grade)
+    elif s.task == "cycle":
+        task_rows = periodic_rows(Q, QD, T, lay.q_names, s.speed, s.turn_rate, s.terrain.grade)
+    else:
+        task_rows = []
     if s.max_loading_rate is not None and nc:
         task_rows += loading_rate_rows(mat("fn"), H, s.hm, s.max_loading_rate, cyclic=s.task == "cycle")
     if s.standing_start and s.task == "reach" and nc:

@@ -244,6 +244,7 @@ def _coarse_settings(s: PlanSettings) -> PlanSettings | None:
     if s.coarse_factor <= 1 or s.nodes < 4 * s.coarse_factor:
         return None
     n = max(4, s.nodes // s.coarse_factor)
+    n -= n % 2 if s.symmetric else 0       # a symmetric cycle's halves: an even count
     return s.with_(nodes=n, hm=s.hm * s.nodes / n, tol=s.coarse_tol, constr_viol_tol=s.coarse_constr_viol_tol,
                    mumps_pivot_order=7, integrator=s.coarse_integrator or s.integrator)
 
@@ -706,6 +707,9 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
     if finer is None:
         return r
     hm, nodes = finer
+    if s.symmetric and nodes % 2:
+        nodes += 1
+        hm = s.hm * s.nodes / nodes
     left = None if s.max_time is None else s.max_time - (time.monotonic() - t0)    # --max-time covers both
     if left is not None and left <= 0:
         return r

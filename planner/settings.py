@@ -109,6 +109,8 @@ class PlanSettings:
                                            # slope: gap_k + gap_k+1 >= this x tangential travel (0: no rows;
                                            # planner.constraints.swing_rows)
     turn_rate: float = 0.0                 # cycle, 3d: yaw rate, rad/s; the loop ends rotated by turn_rate x T
+    symmetric: bool = False                # cycle: the second half period mirrors the first (left and right
+                                           # swap: planner.constraints.symmetric_rows), so no leg limps
 
     def hover_load(self, fn, friction):
         """The force whose product with a contact's height the relaxed complementarity bounds: the normal
@@ -125,6 +127,8 @@ class PlanSettings:
             if name == "goal" and v is not None:
                 v = ",".join(f"{float(c):g}" for c in v)
             flag = _FLAGS.get(name, name).replace('_', '-')
+            if isinstance(v, bool):             # a switch: its name says it
+                raise PlannerInputError(f"--{flag}: {why}", field=name, why=why)
             raise PlannerInputError(f"--{flag} {v!r}: {why}" if name != "goal" else f"--{flag} {v}: {why}",
                                     field=name, why=why)
 
@@ -227,6 +231,14 @@ class PlanSettings:
             bad("heading" if self.heading is not None else "goal", "is for a reach task (a cycle turns with --turn-rate)")
         if self.turn_rate != 0.0 and self.task != "cycle":
             bad("turn_rate", "is for a --cycle (a reach task turns with --heading or --to)")
+        if self.symmetric and self.task != "cycle":
+            bad("symmetric", "is for a --cycle (a reach starts and ends at rest, so its halves cannot mirror)")
+        if self.symmetric and self.turn_rate != 0.0:
+            bad("symmetric", "and --turn-rate: a turning gait is not its own mirror image (drop one)")
+        if self.symmetric and self.nodes % 2:
+            bad("nodes", "a --symmetric cycle needs an even number of steps (half of them per mirrored half)")
+        if self.symmetric and self.solver == "fatrop":
+            bad("solver", "fatrop cannot hold a symmetric cycle (it couples stages half a period apart): use ipopt")
         if self.goal is not None and len(self.goal) != 2:
             bad("goal", "must be (x, y) in m")
         if self.slip_rows not in ("dissipation", "per_direction"):

@@ -36,6 +36,8 @@ bare model file, and an MJCF's 'home' keyframe is the start pose unless ``[initi
     max_froude = 0.4                     # a reach's mean speed at most sqrt(0.4 g L), L its base height (0: no limit)
     swing_clearance = 1.0                # feet lift off and touch down at least at this slope (default 0: no rule)
     energy = false                       # no second stage lowering the effort at the first stage's eps (default true)
+    symmetric = false                    # cycles: not mirrored (default: the second half period mirrors the
+                                         # first whenever the body is its own mirror image)
 """
 from __future__ import annotations
 
@@ -102,7 +104,7 @@ INITIAL_KEYS = {"joints", "base_height", "base_pitch"}
 PLANNING_TYPES = {"plane": str, "height_band": float, "mu": float, "distance": float, "speed": float,
                   "nodes": int, "hm": float, "friction_directions": int, "max_grf": float,
                   "max_loading_rate": float, "load_share": float, "max_froude": float, "swing_clearance": float,
-                  "energy": bool, "terrain": dict}
+                  "energy": bool, "symmetric": bool, "terrain": dict}
 TERRAIN_KINDS = ("flat", "slope", "stairs", "heightmap")
 POSITIVE_PLANNING = {"mu": "a friction coefficient", "hm": "the nominal step, s",
                      "max_grf": "body weights per contact; leave it out for the default",

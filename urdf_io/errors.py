@@ -102,3 +102,8 @@ class VariantError(MorphologyError):
     def __init__(self, file, element: str, message: str):
         self.detail = message
         super().__init__(file, element, message)
+
+
+class AsymmetryError(MorphologyError):
+    """A body that is not its own mirror image across the base's x-z plane (a joint or contact with no
+    mirrored twin), asked for a mirror-symmetric gait."""

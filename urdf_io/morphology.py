@@ -87,7 +87,9 @@ class PlanningDefaults:
     the body weight, averaged over a plan (0: no rule); ``max_froude`` a reach's mean speed at most
     sqrt(max_froude g L), L the body's length scale (0: no limit); ``swing_clearance`` the least slope at
     which a foot that travels along the ground over a step leaves or meets it (0: no rule); ``energy`` a
-    second stage that lowers the effort (sum of tau^2 h) at the first stage's eps (default on)."""
+    second stage that lowers the effort (sum of tau^2 h) at the first stage's eps (default on); ``symmetric``
+    a cycle's second half period the first mirrored, left and right swapped (None: whenever the body is
+    its own mirror image)."""
 
     plane: str = "sagittal"
     height_band: float | None = None   # m; None: from the body's size (planner.plan.body_band)
@@ -107,6 +109,8 @@ class PlanningDefaults:
     energy: bool = True                # the energy stage (planner.plan; PlanSettings.energy_stage): on unless the
                                        # file says false (random creatures replay far more often with it,
                                        # bench/NOTES.md, nineteenth session)
+    symmetric: bool | None = None      # cycles: the second half period mirrors the first (planner: symmetric_rows);
+                                       # None: whenever the body is its own mirror image (gaitforge plan)
     terrain: tuple = ()                # the ground, as (key, value) pairs of [planning] terrain (planner.terrain); () flat
 
 

@@ -163,6 +163,8 @@ def character_toml(m: Morphology, urdf_name: str) -> str:
         lines.append(f"swing_clearance = {_toml_value(p.swing_clearance)}")
     if not p.energy:                        # the default is on
         lines.append("energy = false")
+    if p.symmetric is not None:
+        lines.append(f"symmetric = {_toml_value(p.symmetric)}")
     if p.terrain:
         lines.append("terrain = { " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in p.terrain) + " }")
     return "\n".join(lines) + "\n"
