@@ -96,3 +96,17 @@ def fast_sdk(monkeypatch):
     sys.setswitchinterval(1e-4)
     yield port_handler
     sys.setswitchinterval(old)
+
+
+def torque_enables(path: str, ids) -> list[tuple[int, int]]:
+    """(Torque Enable, comm result) of each servo id on the bus at ``path``, read through a fresh port
+    with the real SDK: what a second program would see after a run."""
+    import dynamixel_sdk as sdk
+
+    port = sdk.PortHandler(path)
+    assert port.openPort()
+    try:
+        ph = sdk.PacketHandler(2.0)
+        return [tuple(ph.read1ByteTxRx(port, i, 64)[:2]) for i in ids]
+    finally:
+        port.closePort()

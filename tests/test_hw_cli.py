@@ -9,14 +9,13 @@ import sys
 import threading
 import time
 
-import dynamixel_sdk as sdk
 import pytest
 
 from gaitforge.cli import main
 from hw_export.mockbus import MockBus
 from hw_export.servomap import load_servo_map
 from hw_export.units import rad_to_ticks
-from hw_support import fast_sdk, joint_names, sine_schedule, synthetic_trajectory, write_servos_toml  # noqa: F401
+from hw_support import fast_sdk, joint_names, sine_schedule, synthetic_trajectory, torque_enables, write_servos_toml  # noqa: F401
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 J = joint_names(6)
@@ -161,11 +160,7 @@ def test_mockbus_and_play_as_processes_then_stop(files, sig):
         out, err = play.communicate(timeout=20)
         assert play.returncode == 4, err
         assert "interrupted" in err and "torque disabled" in err
-        port = sdk.PortHandler(path)
-        assert port.openPort()
-        ph = sdk.PacketHandler(2.0)
-        assert [ph.read1ByteTxRx(port, i, 64)[:2] for i in range(1, 7)] == [(0, 0)] * 6
-        port.closePort()
+        assert torque_enables(path, range(1, 7)) == [(0, 0)] * 6
     finally:
         bus.send_signal(signal.SIGTERM)
         bus.communicate(timeout=10)

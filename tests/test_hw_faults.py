@@ -20,7 +20,7 @@ from hw_export.mockbus import MockBus
 from hw_export.sdkbus import SdkBus
 from hw_export.stream import StopSignal, default_log_path, play
 from hw_export.units import rad_to_ticks
-from hw_support import fast_sdk, joint_names, servo_map, sine_schedule, write_servos_toml  # noqa: F401
+from hw_support import fast_sdk, joint_names, servo_map, sine_schedule, torque_enables, write_servos_toml  # noqa: F401
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 J4 = joint_names(4)
@@ -205,11 +205,7 @@ def test_repeated_signals_keep_the_safe_stop_report_and_exit_4(tmp_path, sig, ti
         assert p.returncode == 4, err
         assert "interrupted" in err and "torque disabled on ids 1, 2, 3, 4, 5, 6" in err and f"log kept: {log}" in err
         assert json.loads(log.with_suffix(".summary.json").read_text())["completed"] is False
-        port = sdk.PortHandler(path)
-        assert port.openPort()
-        ph = sdk.PacketHandler(2.0)
-        assert [ph.read1ByteTxRx(port, i, 64)[:2] for i in range(1, 7)] == [(0, 0)] * 6
-        port.closePort()
+        assert torque_enables(path, range(1, 7)) == [(0, 0)] * 6
     finally:
         bus.send_signal(signal.SIGTERM)
         bus.communicate(timeout=10)
