@@ -13,6 +13,7 @@ each servo and checks its model number and configured limits. Each refusal is a
 """
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass
 
@@ -144,8 +145,12 @@ def plan_playback(schedule: Schedule, smap: ServoMap) -> PlaybackPlan:
     mapped = {s.joint: s for s in smap.servos}
     for j in schedule.joint_names:
         if j not in mapped and j not in smap.ignore:
+            strays = [s.joint for s in smap.servos if s.joint not in schedule.joint_names]
+            near = difflib.get_close_matches(j, strays, n=1)
+            hint = (f"; it maps [servos.{near[0]}], which is not a joint of the schedule: a typo for '{j}'?"
+                    if near else "")
             raise PreflightError(f"joint '{j}' is in the schedule but not mapped in {smap.source} "
-                                 f"(add [servos.{j}] or list it in 'ignore')", joint=j)
+                                 f"(add [servos.{j}] or list it in 'ignore'){hint}", joint=j)
     for s in smap.servos:
         if s.joint not in schedule.joint_names:
             raise PreflightError(f"joint '{s.joint}' (id {s.id}) is mapped in {smap.source} but not in the "
@@ -254,8 +259,12 @@ def plan_playback(schedule: Schedule, smap: ServoMap) -> PlaybackPlan:
                         write_address=addr, write_size=size, budget=budget, start_ticks=ticks[0].copy())
 
 
+STATUS_RETURN_LEVEL_ADDR = 68   # 0: replies to PING only, 1: to reads too, 2 (default): to every instruction
+
+
 def check_bus(bus, plan: PlaybackPlan, ramp_s: float | None = None) -> None:
-    """Ping each servo, check its model number and configured position/current limits (torque off).
+    """Ping each servo, check its model number, that it answers every instruction (Status Return Level
+    2) and its configured position/current limits (torque off).
 
     With ``ramp_s == 0`` in a position mode, frame 0 is sent at once with an unlimited Profile Velocity:
     each joint must then stand within :data:`NO_RAMP_START_TOL_RAD` of frame 0, or it is refused.
@@ -275,6 +284,12 @@ def check_bus(bus, plan: PlaybackPlan, ramp_s: float | None = None) -> None:
             raise PreflightError(f"{_where(s)}: PING reports model number {number}"
                                  f"{f' ({found.name})' if found else ''}, expected {s.model.model_number} "
                                  f"({s.model.name}); before frame 0", joint=s.joint, servo_id=s.id)
+        level = bus.read(s.id, STATUS_RETURN_LEVEL_ADDR, 1)
+        if level < 2:
+            raise PreflightError(f"{_where(s)}: its Status Return Level (register {STATUS_RETURN_LEVEL_ADDR}) is "
+                                 f"{level}: it answers {'no instruction but PING' if level == 0 else 'only reads'}, so "
+                                 "the player could not confirm a write (torque on or off); set it to 2 (the "
+                                 "default) in the Dynamixel Wizard; before frame 0", joint=s.joint, servo_id=s.id)
         if plan.mode == "position":
             hi = bus.read(s.id, 48, 4, signed=True)
             lo = bus.read(s.id, 52, 4, signed=True)

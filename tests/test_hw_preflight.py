@@ -60,6 +60,16 @@ def test_unmapped_joint():
     plan_playback(sine_schedule(J + ("tail",)), servo_map(J, ignore=["tail"]))   # explicitly ignored
 
 
+def test_a_mistyped_joint_table_is_named():
+    """[servos.left_kne] in the map: the refusal of the unmapped left_knee names the typo."""
+    from dataclasses import replace
+
+    smap = servo_map(J)
+    typo = replace(smap, servos=tuple(replace(sv, joint="left_kne") if sv.joint == "left_knee" else sv
+                                      for sv in smap.servos))
+    refuse(sine_schedule(J), typo, "joint 'left_knee'", "not mapped", "[servos.left_kne]", "a typo for 'left_knee'?")
+
+
 def test_mapped_joint_missing_from_schedule():
     e = refuse(sine_schedule(J[:3]), servo_map(J), "joint 'right_knee'", "not in the schedule")
     assert e.joint == "right_knee"
@@ -148,3 +158,16 @@ def test_bus_checks_ping_model_and_limits(fast_sdk):
         k = int(np.argmax(plan.goal_ticks[:, 2] > 2100))
         assert "joint 'right_hip'" in err and f"frame {k} " in err
         assert "Position Limits 0..2100" in err
+
+
+@pytest.mark.timeout(20)
+def test_a_servo_that_answers_only_reads_is_refused_before_torque(fast_sdk):
+    """Status Return Level 1 (replies to PING and READ only): the player could not confirm torque on
+    or off, so pre-flight names the servo and the register, and no torque is enabled."""
+    plan = plan_playback(sine_schedule(J), servo_map(J))
+    with MockBus({i: get_model("XM430-W350") for i in (1, 2, 3, 4)}) as mb:
+        mb.set_register(3, "status_return_level", 1)
+        err = _bus_refusal(mb, plan)
+        assert "joint 'right_hip' (id 3" in err and "Status Return Level (register 68) is 1" in err
+        assert "set it to 2" in err
+        assert not any(mb.torque_enabled(i) for i in mb.ids)
