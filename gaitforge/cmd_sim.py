@@ -55,6 +55,8 @@ def register(sub) -> None:
     p.add_argument("--perturb", action="store_true", help="also replay with model error (masses +-10%%, friction "
                    "x 0.8, torque limits x 0.9, a push of 0.2 body weights for 0.1 s at a third of the plan), "
                    "each its own check")
+    p.add_argument("--loops", type=int, metavar="N", help="a cycle: replay N periods on end, as a looping player "
+                   "runs it (default 1; a turning cycle replays one)")
     p.add_argument("--json", type=Path, help="also write the full report as JSON here")
     p.add_argument("--character", help="character file (default: the one recorded in the trajectory)")
     p.set_defaults(func=run_verify)
@@ -240,6 +242,11 @@ def run_verify(args) -> int:
         print(f"gaitforge verify: error: --json {args.json}: folder {args.json.parent} does not exist",
               file=sys.stderr)
         return exitcodes.BAD_INPUT
+    loops = args.loops if args.loops is not None else 1
+    if not 1 <= loops <= 100:
+        print(f"gaitforge verify: error: --loops {loops}: must be a whole number of periods from 1 to 100",
+              file=sys.stderr)
+        return exitcodes.BAD_INPUT
     gains, gains_path = _gains(args)
     if args.control == "feedback" and gains is None:
         print(f"gaitforge verify: error: --control feedback: no {args.trajectory.with_name('gains.npz')} "
@@ -252,7 +259,7 @@ def run_verify(args) -> int:
         note = (f"feedback law {gains_path}" if control == "feedback"
                 else f"asked; feedback law {gains_path} for comparison")
     try:
-        v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb)
+        v = verify(traj, morph, report, replace(s, control=control), gains=gains, perturb=args.perturb, loops=loops)
     except GainsMismatchError as e:
         raise GainsMismatchError(f"{gains_path}: {e}") from None
     if args.json:                       # first: the record survives a reader that closes the pipe early

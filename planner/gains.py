@@ -80,6 +80,20 @@ class Gains:
         u = self.u_ref[k] + self.K[k] @ (np.asarray(x, dtype=float) - xr)
         return np.clip(u, -self.u_max, self.u_max)
 
+    def looped(self, loops: int) -> "Gains":
+        """A cycle's law over ``loops`` periods on end (with ``Trajectory.looped``): the reference moves on by
+        its advance (x_ref[N] - x_ref[0]) each period, the feed-forward and gains repeat (the law is
+        periodic: its gains depend on deviations, which the advance does not change)."""
+        if loops <= 1:
+            return self
+        N = self.n_intervals
+        d = self.x_ref[-1] - self.x_ref[0]
+        T = float(self.t[-1] - self.t[0])
+        r1 = np.append(np.repeat(np.arange(loops), N), loops - 1)
+        k1 = np.append(np.tile(np.arange(N), loops), N)
+        return Gains(self.t[k1] + T * r1, self.x_names, self.x_ref[k1] + r1[:, None] * d, self.u_names,
+                     np.tile(self.u_ref, (loops, 1)), np.tile(self.K, (loops, 1, 1)), self.u_max)
+
     def scaled(self, factor: float) -> "Gains":
         """The same law with every gain multiplied by ``factor`` (0: feed-forward only)."""
         return Gains(self.t, self.x_names, self.x_ref, self.u_names, self.u_ref, self.K * factor, self.u_max)

@@ -25,7 +25,7 @@ Arrays (N intervals, N+1 nodes; nq coordinates; nj joints; nc contacts; nb bodie
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +93,29 @@ class Trajectory:
 
     def joint_qd(self) -> np.ndarray:
         return self.qd[:, self.n_base:]
+
+    def looped(self, loops: int) -> "Trajectory":
+        """A straight cycle played ``loops`` times on end: each period repeats the first moved on by its
+        advance (q[N] - q[0]: the stride, and on a slope its climb), times, torques and forces repeated.
+        A reach, or ``loops`` 1, is returned as it is; a turning cycle (its yaw advances) raises
+        ValueError (its periods are rotated copies, not translated ones)."""
+        if self.task != "cycle" or loops <= 1:
+            return self
+        N = self.n_intervals
+        d = self.q[-1] - self.q[0]
+        if "base_yaw" in self.q_names and abs(d[list(self.q_names).index("base_yaw")]) > 1e-9:
+            raise ValueError("a turning cycle's periods are rotated copies: it is replayed one period")
+        dp = self.base_pos[-1] - self.base_pos[0]
+        T = float(self.t[-1] - self.t[0])
+        r = np.repeat(np.arange(loops), N)
+        r1 = np.append(r, loops - 1)                       # the nodes: N per loop, then the last
+        k1 = np.append(np.tile(np.arange(N), loops), N)
+        return replace(
+            self, t=self.t[k1] + T * r1, q=self.q[k1] + r1[:, None] * d, qd=self.qd[k1],
+            base_pos=self.base_pos[k1] + r1[:, None] * dp, base_quat_wxyz=self.base_quat_wxyz[k1],
+            tau=np.tile(self.tau, (loops, 1)), contact_pos=self.contact_pos[k1] + r1[:, None, None] * dp,
+            contact_force=np.tile(self.contact_force, (loops, 1, 1)),
+            body_pos=self.body_pos[k1] + r1[:, None, None] * dp)
 
     def validate(self) -> None:
         if np.ndim(self.t) != 1:

@@ -826,6 +826,7 @@ class VerifyReport:
     perturbed: tuple[PerturbedReplay, ...]
     checks: tuple[Check, ...]
     steps: object = None               # sim_playback.step_check's StepAccuracy: each step in MuJoCo's dynamics
+    loops: int = 1                     # a cycle's replays ran this many periods on end
 
     @property
     def replay(self) -> ReplayReport:
@@ -859,7 +860,7 @@ class VerifyReport:
              "checks": [{"name": c.name, "ok": c.ok, "gate": c.gate, "detail": c.detail} for c in self.checks],
              "step_accuracy": self.steps.summary() if self.steps is not None else None,
              "residuals": self.residuals, "residuals_within_tolerance": self.residuals_within,
-             "locally_consistent": self.locally_consistent, "replay": self.replay.summary()}
+             "locally_consistent": self.locally_consistent, "replay": self.replay.summary(), "loops": self.loops}
         d |= {f"replay_{c.replace('-', '_')}": r.summary() for c, r in self.replays.items()}
         d["replay_local"] = self.local.summary()
         d["perturbed"] = bool(self.perturbed)
@@ -949,11 +950,13 @@ def _finer_step_hint(steps, report: dict | None) -> str:
 
 def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
            settings: ReplaySettings | None = None, *, gains: Gains | None = None,
-           perturb: bool | tuple[Perturbation, ...] = False) -> VerifyReport:
+           perturb: bool | tuple[Perturbation, ...] = False, loops: int = 1) -> VerifyReport:
     """Residuals, a replay under every available control (feedback when ``gains`` are given, the
     contact-aware wbc, pd, open loop), local replays, and the checks a verified plan passes, all on
     ``settings.control`` (default: feedback with ``gains``, else pd). ``perturb``: also replay under each
-    of ``PERTURBATIONS`` (or the given ones), each its own check.
+    of ``PERTURBATIONS`` (or the given ones), each its own check. ``loops``: a straight cycle's replays
+    run that many periods on end (``Trajectory.looped``, ``Gains.looped``), as a looping player runs it;
+    residuals, steps and local replays are one period's.
 
     ``settings`` default to :class:`ReplaySettings` with the plan's friction coefficient.
     """
@@ -980,10 +983,12 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     within = res.within_tolerance()
     modes = [control] + [c for c in ("feedback", "wbc", "pd", "open-loop")
                          if c != control and (c != "feedback" or gains is not None)]
+    loops = loops if traj.task == "cycle" and not _turns(traj) else 1
+    run, law = traj.looped(loops), (gains.looped(loops) if gains is not None else None)
     replays, not_run = {}, {}
     for c in modes:
         try:
-            replays[c] = replay(traj, morph, replace(s, control=c), length=L, gains=gains)
+            replays[c] = replay(run, morph, replace(s, control=c), length=L, gains=law)
         except Exception as e:          # the comparison's controller is a diagnostic: it may not stop verify
             if c != "wbc" or c == control:
                 raise
@@ -991,12 +996,14 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     main = replays[control]
     loc = replay_local(traj, morph, s, length=L, gains=gains)
     chosen = PERTURBATIONS if perturb is True else tuple(perturb or ())
-    perturbed = tuple(PerturbedReplay(p, replay(traj, morph, replace(s, perturbation=p), length=L, gains=gains))
+    perturbed = tuple(PerturbedReplay(p, replay(run, morph, replace(s, perturbation=p), length=L, gains=law))
                       for p in chosen)
     bad = [k for k, ok in within.items() if not ok]
     from sim_playback.step_check import step_check
 
     steps = step_check(traj, morph, length=L)
+    periods = (f" in {loops} periods" if loops > 1 else
+               " in one period (--loops N replays N on end)" if traj.task == "cycle" and not _turns(traj) else "")
     heavier = mass_mismatch(traj, morph)
     checks = [Check("model", not heavier, heavier)] if heavier else []
     checks += [_plan_check(report, integrator)]
@@ -1010,9 +1017,10 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
               f"each step integrated in MuJoCo's dynamics under its held torque and force: joint error "
               f"median {steps.median:.1e}, 90% {steps.p90:.1e}, worst {steps.worst:.1e} rad (needs median <= 1e-3, "
               "90% <= 1e-2)" + ("" if heavier else _finer_step_hint(steps, report))),
-        Check("distance", main.reaches, f"{control} replay covered {main.distance:.3f} m of "
-              f"{main.planned_distance:.3f} m ({100 * main.distance_ratio:.1f}%, needs "
-              f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%)"),
+        Check("distance", main.reaches and not main.fell, f"{control} replay covered {main.distance:.3f} m of "
+              f"{main.planned_distance:.3f} m{periods} ({100 * main.distance_ratio:.1f}%, needs "
+              f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%"
+              + (", without a fall)" if main.fell else ")")),
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),
@@ -1027,7 +1035,13 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
                             gate=False))
     checks += [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
-                        local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps)
+                        local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps, loops=loops)
+
+
+def _turns(traj: Trajectory) -> bool:
+    """Whether a cycle turns (its yaw advances over the period): its periods are rotated copies."""
+    names = list(traj.q_names)
+    return "base_yaw" in names and abs(traj.q[-1, names.index("base_yaw")] - traj.q[0, names.index("base_yaw")]) > 1e-9
 
 
 def _held_check(report: dict | None) -> Check | None:

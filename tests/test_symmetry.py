@@ -153,6 +153,16 @@ def test_a_symmetric_cycle_mirrors_its_halves(tmp_path, _private_dynamics_cache)
     assert np.allclose(np.diff(tr.t)[h:], np.diff(tr.t)[:h], atol=1e-9)
     F = tr.contact_force[:, :, 2]
     assert np.abs(F[h:] - F[:h][:, cm.contact]).max() < 1e-6 * tr.mass * 9.81 + 1e-9
+    # a looping player's view: verify --loops 3 replays three periods on end, the reference moved on by
+    # the stride each period
+    js = tmp_path / "v.json"
+    subprocess.run([sys.executable, "-m", "gaitforge", "verify", str(out), "--loops", "3", "--json", str(js)],
+                   capture_output=True, text=True, timeout=600)
+    v = json.loads(js.read_text())
+    assert v["loops"] == 3
+    stride = float(tr.base_pos[-1, 0] - tr.base_pos[0, 0])
+    assert v["replay"]["planned_distance_m"] == pytest.approx(3 * stride, rel=1e-9)
+    assert "in 3 periods" in next(c["detail"] for c in v["checks"] if c["name"] == "distance")
     loads = rep["loads"]["contacts"]
     assert loads["left_tip"]["duty_factor"] == pytest.approx(loads["right_tip"]["duty_factor"], abs=1e-6)
     assert loads["left_tip"]["duty_factor"] > 0.1
@@ -201,3 +211,32 @@ def test_info_says_whether_the_body_is_its_own_mirror_image(tmp_path, capsys):
     assert main(["info", str(write_character(_lopsided(), tmp_path / "lopsided"))]) == 0
     out = capsys.readouterr().out
     assert "mirror image: no (joint 'lf_hip'" in out and "cycles are free" in out
+
+
+def test_a_looped_cycle_repeats_its_period_moved_on_by_the_stride():
+    """Trajectory.looped and Gains.looped: node k of period r is node k moved on by r strides, seamless at
+    each seam; torques and gains repeat."""
+    from dataclasses import replace
+
+    from planner.gains import Gains
+    from planner.trajectory import Trajectory
+    from tests.hw_support import synthetic_trajectory
+
+    tr = synthetic_trajectory(task="cycle")
+    q, bp = tr.q.copy(), tr.base_pos.copy()
+    q[:, 0] = bp[:, 0] = 0.5 * tr.t                   # it advances 0.5 m per period
+    tr = replace(tr, q=q, base_pos=bp)
+    d = tr.q[-1] - tr.q[0]
+    three = tr.looped(3)
+    three.validate()
+    N = tr.n_intervals
+    assert three.n_intervals == 3 * N and three.t[-1] == pytest.approx(3 * tr.t[-1])
+    assert np.allclose(three.q[N:2 * N + 1], tr.q + d) and np.allclose(three.q[-1], tr.q[-1] + 2 * d)
+    assert np.array_equal(three.tau[2 * N:], tr.tau) and three.base_pos[2 * N, 0] == pytest.approx(1.0)
+    assert tr.looped(1) is tr and isinstance(three, Trajectory)
+    nx = len(tr.q_names)
+    g = Gains(tr.t, tuple(tr.q_names) + tuple(f"{n}_dot" for n in tr.q_names), np.hstack([tr.q, tr.qd]),
+              tuple(tr.tau_names), tr.tau, np.ones((N, len(tr.tau_names), 2 * nx)), np.ones(len(tr.tau_names)))
+    g3 = g.looped(3)
+    g3.validate()
+    assert np.allclose(g3.x_ref[:, :nx], three.q) and np.array_equal(g3.K[N:2 * N], g.K)
