@@ -582,8 +582,11 @@ def _run(args, stop) -> int:
                   file=sys.stderr)
     fb = rep.get("feedback")
     where = r.out_dir or out       # an interrupted re-plan writes beside the plan it leaves in place
+    pm = (fb or {}).get("period_multiplier")
     print(f"  wrote {where / 'trajectory.npz'}, {where / 'report.json'}"
-          + (f" and the feedback law {where / 'gains.npz'}" if fb else ""))
+          + (f" and the feedback law {where / 'gains.npz'}" if fb else "")
+          + (f" (an error left after a period is x {pm:.2f} of the last in the plan's model"
+             + (": the law does not hold the loop" if pm >= 1 else "") + ")" if pm is not None else ""))
     if r.interrupted:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
               file=sys.stderr)

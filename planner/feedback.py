@@ -205,3 +205,15 @@ def lqr_gains(traj: Trajectory, dyn: Dynamics, integrator: str, length: float,
               u_ref=traj.tau[:, jc].copy(), K=K,
               u_max=np.where(np.isfinite(traj.joint_effort_max[jc]), traj.joint_effort_max[jc], np.inf))
     return g.validate(), lin
+
+
+def period_multiplier(gains: Gains, lin: Linearisation, dyn: Dynamics) -> float:
+    """A cycle's largest closed-loop Floquet multiplier under its law in the plan's own linearisation:
+    |eig| of the product over the period of (A_k + B_k K_k). Below 1 the law pulls a small error back
+    each period in the plan's model (the four characters' cycles: 0.5-0.8); a replay that drifts off
+    anyway (the Canine's by its fifth period) parts from the model, not from the law's design."""
+    drive = [list(dyn.layout.joint_names).index(n) for n in gains.u_names]
+    M = np.eye(lin.A.shape[1])
+    for k in range(gains.n_intervals):
+        M = (lin.A[k] + lin.B[k][:, drive] @ gains.K[k]) @ M
+    return float(np.max(np.abs(np.linalg.eigvals(M))))

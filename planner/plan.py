@@ -796,6 +796,10 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
                               + (" (periodic)" if s.task == "cycle" else ""),
                               "weights": LQRWeights().__dict__, "linearisation_residual": lin.max_residual,
                               "max_gain": float(np.abs(gains.K).max()), "wall_s": time.perf_counter() - t0}
+        if s.task == "cycle":
+            from planner.feedback import period_multiplier
+
+            report["feedback"]["period_multiplier"] = period_multiplier(gains, lin, dyn)
     if out is not None:
         traj.save(out / "trajectory.npz")
         if gains is not None:

@@ -1020,7 +1020,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("distance", main.reaches and not main.fell, f"{control} replay covered {main.distance:.3f} m of "
               f"{main.planned_distance:.3f} m{periods} ({100 * main.distance_ratio:.1f}%, needs "
               f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%"
-              + (", without a fall)" if main.fell else ")")),
+              + (", before its fall)" if main.fell else ")")),
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),

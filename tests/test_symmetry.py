@@ -138,6 +138,8 @@ def test_a_symmetric_cycle_mirrors_its_halves(tmp_path, _private_dynamics_cache)
     assert r.returncode == 0, r.stderr
     rep = json.loads((out / "report.json").read_text())
     assert rep["converged"]
+    # the law's period multiplier in the plan's own linearisation: a small error shrinks each period
+    assert 0 < rep["feedback"]["period_multiplier"] < 1
     from planner.trajectory import Trajectory
 
     tr = Trajectory.load(out / "trajectory.npz")
