@@ -86,7 +86,7 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
         done: dict[str, dict] | None = None, on_row=None, overrides: dict | None = None,
         band_per_length: float | None = None, only: set[int] | None = None, jobs: int = 1,
-        keep: Path | None = None, control: str | None = None) -> list[dict]:
+        keep: Path | None = None, control: str | None = None, cycle: bool = False) -> list[dict]:
     """Plan (and verify) ``count`` random creatures (``only``: those indices of them); rows of ``done`` (by
     creature name, from an earlier run of the same settings) are kept instead of planned again, and
     ``on_row(rows)`` is called after each new row, so an interrupted sweep loses at most the creatures it
@@ -96,11 +96,12 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
     creatures at once, each in its own process (one BLAS thread each). ``keep``: write each planned
     creature's files and plan in keep/NAME (to replay them again later; creatures kept from ``done``
     are not planned, so not written); ``control``: the verify's control (None: the
-    plan's feedback law, as gaitforge verify)."""
+    plan's feedback law, as gaitforge verify); ``cycle``: plan each creature's loopable cycle instead, at the
+    reach's mean speed, mirror-symmetric when its body is its own mirror image (as ``gaitforge plan --cycle``)."""
     config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
                   land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
                   standing_start=standing_start, landed_end=landed_end, overrides=dict(overrides or {}),
-                  band_per_length=band_per_length, keep=str(keep) if keep else None, control=control)
+                  band_per_length=band_per_length, keep=str(keep) if keep else None, control=control, cycle=cycle)
     rng = np.random.default_rng(seed)
     names = [random_creature(rng, i)[0].name for i in range(count)]   # the stream as drawn, creature by creature
     todo = [i for i in range(count) if (only is None or i in only) and names[i] not in (done or {})]
@@ -168,6 +169,13 @@ def plan_creature(i: int, config: dict) -> dict:
                 s = s.with_(height_band=min(METHOD_BAND, config["band_per_length"] * body_length(m, mode)))
             else:                                            # as gaitforge plan: the band for its size
                 s = s.with_(height_band=body_band(m, mode))
+            if config.get("cycle"):          # the reach's mean speed, mirrored as gaitforge plan --cycle mirrors
+                from gaitforge.cmd_plan import mirrors
+
+                s = s.with_(task="cycle", speed=dist / (config["nodes"] * h), nodes=CYCLE_NODES,
+                            symmetric=mirrors(m), distance=PlanSettings.distance)
+                row["distance_m"] = None
+            row["symmetric"] = s.symmetric
             s = s.with_(**config["overrides"]).validate()
             r = (plan if hm is not None else plan_to_step_target)(m, s, folder / "plan", quiet=True)
             row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
@@ -230,7 +238,9 @@ def _verify(m, plan_dir: Path, control: str | None = None) -> dict:
         return {"verified": False, "verify_cause": f"replay error: {e}"}
 
 
-COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "hm_s", "converged", "iterations", "solve_s",
+CYCLE_NODES = 40   # a --cycle creature's steps, as gaitforge plan --cycle
+
+COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "symmetric", "hm_s", "converged", "iterations", "solve_s",
            "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
            "verify_cause", "fell_at_s", "fell_reason", "wbc_replay_pct", "wbc_fell_at_s", "cause"]
 
@@ -272,6 +282,8 @@ def main(argv=None):
                     "(replaced if there; for bench.reverify)")
     ap.add_argument("--control", choices=("feedback", "pd", "open-loop", "wbc"),
                     help="the verify's control (default: each plan's feedback law, as gaitforge verify)")
+    ap.add_argument("--cycle", action="store_true", help="plan each creature's loopable cycle (40 steps, the reach's "
+                    "mean speed; mirror-symmetric where its body mirrors, as gaitforge plan --cycle) instead of its reach")
     ap.add_argument("--resume", action="store_true",
                     help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
@@ -286,7 +298,7 @@ def main(argv=None):
                standing_start=a.standing_start, landed_end=a.landed_end, done=done,
                on_row=lambda rows: _write(a, rate, rows), overrides=_overrides(a.set),
                band_per_length=a.band_per_length, only=_indices(a.only), jobs=a.jobs, keep=a.keep,
-               control=a.control)
+               control=a.control, cycle=a.cycle)
     print(_write(a, rate, rows))
     return rows
 
@@ -341,7 +353,9 @@ def _write(a, rate, rows: list[dict]) -> str:
     wanted = len(_indices(a.only) or range(a.count))
     partial = f" (partial: {len(rows)} of {wanted})" if len(rows) < wanted else ""
     step = f"{a.hm} s" if a.hm else "each creature's step for its size"
-    return write(a.name, f"Random morphologies, seed {a.seed}, {a.nodes} nodes of {step}, {a.integrator} integrator{rules}"
+    task = (f"loopable cycles of {CYCLE_NODES} steps of {step} at the mean speed of a {a.nodes}-node reach, "
+            "mirror-symmetric where the body mirrors" if getattr(a, "cycle", False) else f"{a.nodes} nodes of {step}")
+    return write(a.name, f"Random morphologies, seed {a.seed}, {task}, {a.integrator} integrator{rules}"
                  f"{partial}", rows, COLUMNS, notes)
 
 
