@@ -173,7 +173,7 @@ def plan_creature(i: int, config: dict) -> dict:
                 from gaitforge.cmd_plan import mirrors
 
                 s = s.with_(task="cycle", speed=dist / (config["nodes"] * h), nodes=CYCLE_NODES,
-                            symmetric=mirrors(m), distance=PlanSettings.distance)
+                            symmetric=mirrors(m, mode), distance=PlanSettings.distance)
                 row["distance_m"] = None
             row["symmetric"] = s.symmetric
             s = s.with_(**config["overrides"]).validate()

@@ -30,7 +30,9 @@ def mirror_line(m) -> str:
         mi = mirror_of(m)
     except AsymmetryError as e:
         return f"mirror image: no ({e.element} {str(e).split(': ', 2)[-1].split(' (')[0]}): cycles are free"
-    pairs = sum(1 for i, t in enumerate(mi.joint) if t > i)
+    pairs = mi.pairs
+    if not pairs:
+        return "mirror image: its own, but no left-right pair of joints to swap: cycles are free"
     free = [m.joints[i].name for i, t in enumerate(mi.joint) if t < 0]
     return (f"mirror image: yes, {pairs} joint pairs across the base's x-z plane"
             + (f", {', '.join(free)} without a twin (moves freely)" if free else "")

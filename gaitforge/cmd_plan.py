@@ -190,7 +190,7 @@ def settings_from_args(m, args) -> PlanSettings:
         effort_fraction=args.effort_fraction, energy_stage=args.energy if args.energy is not None else d.energy,
         coarse_factor=args.coarse, tol=args.tol,
         max_iter=args.max_iter, max_time=args.max_time, verbose=args.verbose,
-        terrain=terrain, symmetric=_symmetric(args, m, cycle, nodes))
+        terrain=terrain, symmetric=_symmetric(args, m, cycle, nodes, mode))
     try:
         return s.validate()
     except PlannerInputError as e:
@@ -200,7 +200,8 @@ def settings_from_args(m, args) -> PlanSettings:
 # PlanSettings fields a character file's [planning] can set under the same name as the option that
 # overrides it (the plane is the field mode)
 _FILE_KEYS = {f: f for f in ("distance", "speed", "nodes", "hm", "mu", "friction_directions", "height_band",
-                             "max_grf", "max_froude", "load_share", "swing_clearance", "max_loading_rate")} | {"mode": "plane"}
+                             "max_grf", "max_froude", "load_share", "swing_clearance", "max_loading_rate",
+                             "symmetric")} | {"mode": "plane"}
 
 
 def _from_file(e: PlannerInputError, m, args) -> PlannerInputError:
@@ -261,7 +262,7 @@ def speed_limit_fit(m, s: PlanSettings, *, nodes_given: bool, froude_given: bool
         f"{s.nodes} nodes of {s.hm:g} s")
 
 
-def _symmetric(args, m, cycle: bool, nodes: int) -> bool:
+def _symmetric(args, m, cycle: bool, nodes: int, mode: str) -> bool:
     """--symmetric as given (a reach refuses it); else for a cycle the character file's [planning]
     symmetric; else on for a straight cycle (no --turn-rate) of an even number of steps by a body that is
     its own mirror image (``urdf_io.symmetry``): the four characters' cycles converged in 0.34-0.78 of the
@@ -271,19 +272,25 @@ def _symmetric(args, m, cycle: bool, nodes: int) -> bool:
         return bool(given)
     if not cycle:
         return False
+    if getattr(args, "turn_rate", None) not in (None, 0.0) or nodes % 2:
+        return False                # the file's or the default mirror yields to a turn or an odd --nodes
     if m.planning.symmetric is not None:
         return m.planning.symmetric
-    return getattr(args, "turn_rate", None) in (None, 0.0) and nodes % 2 == 0 and mirrors(m)
+    return mirrors(m, mode)
 
 
-def mirrors(m) -> bool:
-    """Whether ``m`` is its own mirror image across its base's x-z plane (``urdf_io.symmetry``)."""
+def mirrors(m, mode: str = "sagittal") -> bool:
+    """Whether a ``mode`` plan of ``m`` can mirror its cycle's halves: ``m`` is its own mirror image
+    across its base's x-z plane with a pair of joints to swap (``urdf_io.symmetry``), and its twins are
+    planned alike (a lopsided start pose can hold one knee of a pair out of the sagittal plane)."""
+    from planner.dynamics import layout
+    from planner.errors import ImpossibleTaskError
+    from planner.symmetry import coordinate_mirror
     from urdf_io.errors import AsymmetryError
-    from urdf_io.symmetry import mirror_of
 
     try:
-        mirror_of(m)
-    except AsymmetryError:
+        coordinate_mirror(m, layout(m, mode))
+    except (AsymmetryError, ImpossibleTaskError):
         return False
     return True
 
@@ -518,6 +525,10 @@ def _run(args, stop) -> int:
     if s.symmetric and not args.quiet:
         print("  mirror-symmetric cycle: the second half period is the first with left and right swapped"
               + (" (--no-symmetric for a free one)" if getattr(args, "symmetric", None) is None else ""), file=sys.stderr)
+    elif (s.task == "cycle" and s.nodes % 2 and getattr(args, "symmetric", None) is None and not args.quiet
+          and not s.turn_rate and mirrors(m, s.mode)):
+        print(f"  free cycle: {s.nodes} steps are odd, and a mirror-symmetric one needs an even number (--nodes "
+              f"{s.nodes + 1})", file=sys.stderr)
     if not args.quiet:
         note = spring_note(m, s)
         if note:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hw_export.actuator import ActuatorParams, feedforward_offset
-from hw_export.errors import PreflightError
+from hw_export.errors import PreflightError, ServoNotResponding
 from hw_export.models import model_by_number
 from hw_export.servomap import ServoMap, ServoSpec
 from hw_export.units import (current_units_to_a, profile_velocity_units, rad_to_ticks, to_bytes,
@@ -284,7 +284,13 @@ def check_bus(bus, plan: PlaybackPlan, ramp_s: float | None = None) -> None:
             raise PreflightError(f"{_where(s)}: PING reports model number {number}"
                                  f"{f' ({found.name})' if found else ''}, expected {s.model.model_number} "
                                  f"({s.model.name}); before frame 0", joint=s.joint, servo_id=s.id)
-        level = bus.read(s.id, STATUS_RETURN_LEVEL_ADDR, 1)
+        try:
+            level = bus.read(s.id, STATUS_RETURN_LEVEL_ADDR, 1)
+        except ServoNotResponding as e:
+            raise PreflightError(f"{_where(s)}: it answers PING but not a READ of its Status Return Level "
+                                 f"(register {STATUS_RETURN_LEVEL_ADDR}: {e}); a level of 0 answers PING only: set it "
+                                 "to 2 (the default) in the Dynamixel Wizard; before frame 0", joint=s.joint,
+                                 servo_id=s.id) from None
         if level < 2:
             raise PreflightError(f"{_where(s)}: its Status Return Level (register {STATUS_RETURN_LEVEL_ADDR}) is "
                                  f"{level}: it answers {'no instruction but PING' if level == 0 else 'only reads'}, so "

@@ -23,7 +23,7 @@ reads 0 mid-run) or Ctrl-C, torque is disabled on every mapped servo (reopening 
 failed), the log written so far is closed on disk and a typed error is raised whose message names the
 servo, the fault, the frame and the log path. Once that safe stop has begun, SIGINT/SIGTERM no longer
 interrupt it (see :class:`StopSignal`). A stop requested before torque is enabled ends the run there,
-torque never enabled.
+before this run enables it; the safe stop still releases servos holding torque from an earlier run.
 """
 from __future__ import annotations
 
@@ -397,13 +397,15 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         with _signals_held(stop):
             why = getattr(stop, "reason", None) or "Ctrl-C"
             kept = str(log_path) if log is not None else None
-            if not state["torque_on"]:           # nothing to stop: setup wrote Torque Enable 0 or never ran
-                err = PlaybackInterrupted(f"stopped ({why}) during {state['phase']}, torque never enabled; no "
-                                          f"frame was sent" + (f"; log: {kept}" if kept else ""),
-                                          frame=None, log_path=kept)
+            # the safe stop runs whatever the phase: servos may hold torque from an earlier run (at_end =
+            # "hold"), or setup may have been cut part-way through its Torque Enable 0 writes
+            sent = _safe_stop(bus, ids, reopen=not bus.is_open)
+            if not state["torque_on"]:
+                err = PlaybackInterrupted(f"stopped ({why}) during {state['phase']}, before this run enabled torque; "
+                                          f"{_stop_text(sent, ids)}; no frame was sent"
+                                          + (f"; log: {kept}" if kept else ""), frame=None, log_path=kept)
             else:
                 where = _where(state, schedule)
-                sent = _safe_stop(bus, ids, reopen=not bus.is_open)
                 err = PlaybackInterrupted(f"interrupted ({why}) {where}; {_stop_text(sent, ids)}; log kept: "
                                           f"{kept}", frame=state["frame"], log_path=kept)
             _partial_summary(plan, smap, state, bus, log, str(err))

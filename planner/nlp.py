@@ -544,7 +544,10 @@ def variable_bounds(m: Morphology, dyn: Dynamics, s: PlanSettings, V: Vars, q_in
     else:
         lb["q"][0, iq["base_x"]] = ub["q"][0, iq["base_x"]] = 0.0
         if "base_y" in iq:
-            lb["q"][0, iq["base_y"]] = ub["q"][0, iq["base_y"]] = 0.0
+            # a mirrored cycle's sway is centred on y = 0 by its rows (y[k + N/2] = -y[k]): pinning y[0] too
+            # would make its sway and its yaw cross zero at the same node (a walk's are a quarter period apart)
+            if not s.symmetric:
+                lb["q"][0, iq["base_y"]] = ub["q"][0, iq["base_y"]] = 0.0
             lb["q"][0, iq["base_yaw"]] = ub["q"][0, iq["base_yaw"]] = 0.0
         if s.period is not None:
             hfix = s.period / (N * s.hm)

@@ -237,8 +237,6 @@ class PlanSettings:
             bad("symmetric", "and --turn-rate: a turning gait is not its own mirror image (drop one)")
         if self.symmetric and self.nodes % 2:
             bad("nodes", "a --symmetric cycle needs an even number of steps (half of them per mirrored half)")
-        if self.symmetric and self.solver == "fatrop":
-            bad("solver", "fatrop cannot hold a symmetric cycle (it couples stages half a period apart): use ipopt")
         if self.goal is not None and len(self.goal) != 2:
             bad("goal", "must be (x, y) in m")
         if self.slip_rows not in ("dissipation", "per_direction"):

@@ -35,8 +35,13 @@ class CoordinateMirror:
 
 def coordinate_mirror(m: Morphology, lay: Layout) -> CoordinateMirror:
     """The mirror map over ``lay.q_names``; AsymmetryError (urdf_io) for a body with no mirror image,
-    ImpossibleTaskError when a planned joint's twin is held out of the plane."""
+    ImpossibleTaskError for one with no pair of joints to swap or when a planned joint's twin is held
+    out of the plane (a lopsided start pose)."""
     mi = mirror_of(m)
+    if not mi.pairs:
+        raise ImpossibleTaskError(f"--symmetric: {m.name} has no left-right pair of joints to swap (each is its own "
+                                  "mirror image, as a one-legged hopper's): its mirrored cycle would only repeat "
+                                  "its first half; plan a free cycle (--no-symmetric)")
     names = [j.name for j in m.joints]
     index = {n: i for i, n in enumerate(lay.q_names)}
     twin = np.arange(lay.nq)

@@ -103,7 +103,7 @@ class Trajectory:
             return self
         N = self.n_intervals
         d = self.q[-1] - self.q[0]
-        if "base_yaw" in self.q_names and abs(d[list(self.q_names).index("base_yaw")]) > 1e-9:
+        if "base_yaw" in self.q_names and abs(d[list(self.q_names).index("base_yaw")]) > 1e-6:
             raise ValueError("a turning cycle's periods are rotated copies: it is replayed one period")
         dp = self.base_pos[-1] - self.base_pos[0]
         T = float(self.t[-1] - self.t[0])

@@ -1020,7 +1020,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
         Check("distance", main.reaches and not main.fell, f"{control} replay covered {main.distance:.3f} m of "
               f"{main.planned_distance:.3f} m{periods} ({100 * main.distance_ratio:.1f}%, needs "
               f"{100 * VERIFY_DISTANCE_FRACTION:.0f}-{100 * VERIFY_DISTANCE_OVERSHOOT:.0f}%"
-              + (", before its fall)" if main.fell else ")")),
+              + (", with a fall)" if main.fell else ")")),
         Check("fall", not main.fell, f"{control} replay: " + ("no fall" if not main.fell else
                                                               f"fell at t = {main.fell_at:.3f} s: {main.fell_reason}")),
         Check("local", loc.ok, _local_detail(loc), gate=False),
@@ -1041,7 +1041,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
 def _turns(traj: Trajectory) -> bool:
     """Whether a cycle turns (its yaw advances over the period): its periods are rotated copies."""
     names = list(traj.q_names)
-    return "base_yaw" in names and abs(traj.q[-1, names.index("base_yaw")] - traj.q[0, names.index("base_yaw")]) > 1e-9
+    return "base_yaw" in names and abs(traj.q[-1, names.index("base_yaw")] - traj.q[0, names.index("base_yaw")]) > 1e-6
 
 
 def _held_check(report: dict | None) -> Check | None:

@@ -144,18 +144,24 @@ def test_ramp_0_far_from_frame_0_is_refused_and_near_it_plays(fast_sdk, tmp_path
 
 
 @pytest.mark.timeout(30)
-def test_a_stop_during_preflight_never_enables_torque(fast_sdk, tmp_path):
+@pytest.mark.parametrize("held_before", [False, True])
+def test_a_stop_during_preflight_never_enables_torque(fast_sdk, tmp_path, held_before):
+    """A stop while pre-flight runs: no goal is sent, torque is never enabled, and servos still holding
+    torque from an earlier run (at_end = "hold") are released by the safe stop."""
     j = J4
     smap = servo_map(j)
     stop = StopSignal()
     with MockBus.from_servo_map(smap) as mb:
+        if held_before:
+            for i in mb.ids:
+                mb.set_register(i, "torque_enable", 1)
+            assert all(mb.torque_enabled(i) for i in mb.ids)
         mb.delay_replies(4, 0.03)                         # pre-flight still running when the stop comes
         threading.Timer(0.01, lambda: stop.on_signal(signal.SIGTERM, None)).start()
         with pytest.raises(PlaybackInterrupted) as ei:
             play(sine_schedule(j), smap, port=mb.path, log_path=tmp_path / "s.csv", stop=stop)
-        assert mb.counts.get(0x03, 0) == 0, "a WRITE was sent (setup ran)"
         assert mb.goal_writes() == [] and not any(mb.torque_enabled(i) for i in mb.ids)
-    assert "stopped (SIGTERM) during pre-flight, torque never enabled" in str(ei.value)
+    assert "stopped (SIGTERM) during pre-flight, before this run enabled torque; torque disabled" in str(ei.value)
 
 
 def test_stop_signal_never_interrupts_a_safe_stop_once_begun():

@@ -161,13 +161,15 @@ def test_bus_checks_ping_model_and_limits(fast_sdk):
 
 
 @pytest.mark.timeout(20)
-def test_a_servo_that_answers_only_reads_is_refused_before_torque(fast_sdk):
-    """Status Return Level 1 (replies to PING and READ only): the player could not confirm torque on
-    or off, so pre-flight names the servo and the register, and no torque is enabled."""
+@pytest.mark.parametrize("level, words", [(1, "Status Return Level (register 68) is 1"),
+                                          (0, "answers PING but not a READ of its Status Return Level")])
+def test_a_servo_that_does_not_answer_every_instruction_is_refused_before_torque(fast_sdk, level, words):
+    """Status Return Level 1 (replies to PING and READ only) or 0 (PING only): the player could not
+    confirm torque on or off, so pre-flight names the servo and the register, and no torque is enabled."""
     plan = plan_playback(sine_schedule(J), servo_map(J))
     with MockBus({i: get_model("XM430-W350") for i in (1, 2, 3, 4)}) as mb:
-        mb.set_register(3, "status_return_level", 1)
+        mb.set_register(3, "status_return_level", level)
         err = _bus_refusal(mb, plan)
-        assert "joint 'right_hip' (id 3" in err and "Status Return Level (register 68) is 1" in err
+        assert "joint 'right_hip' (id 3" in err and words in err
         assert "set it to 2" in err
         assert not any(mb.torque_enabled(i) for i in mb.ids)

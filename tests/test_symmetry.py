@@ -242,3 +242,61 @@ def test_a_looped_cycle_repeats_its_period_moved_on_by_the_stride():
     g3 = g.looped(3)
     g3.validate()
     assert np.allclose(g3.x_ref[:, :nx], three.q) and np.array_equal(g3.K[N:2 * N], g.K)
+
+
+def _midline_biped():
+    """Two legs drawn at the same place on the midline (a planar walker's), each a hip and a knee."""
+    sk = Skeleton("midline").base("torso", mass=3.0, size=(0.2, 0.1, 0.3))
+    for side in ("left", "right"):
+        sk.segment(f"{side}_thigh", "torso", f"{side}_hip", at=(0.0, 0.0, -0.15), length=0.3, mass=0.4, effort=20.0)
+        sk.segment(f"{side}_shin", f"{side}_thigh", f"{side}_knee", length=0.3, mass=0.2, effort=20.0, kind="knee",
+                   contact=f"{side}_foot")
+    return sk.build()
+
+
+def test_legs_drawn_on_the_midline_are_each_others_twins_and_a_lone_leg_has_none():
+    tw, mi = _twins(_midline_biped())
+    assert tw["left_hip"] == ("right_hip", 1.0) and tw["left_knee"] == ("right_knee", 1.0) and mi.pairs == 2
+    from tests.plan_support import hopper
+
+    m = hopper()
+    assert mirror_of(m).pairs == 0                    # its own mirror image, with nothing to swap
+    with pytest.raises(PlannerInputError, match="no left-right pair of joints to swap"):
+        coordinate_mirror(m, get_dynamics(m, "sagittal").layout)
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+
+    assert settings_from_args(m, build_parser().parse_args(["plan", "x", "--cycle"])).symmetric is False
+
+
+def test_a_lopsided_start_pose_plans_a_free_cycle_not_an_error():
+    """A sagittal plan of a quadruped whose left front abduction starts at 0.05 rad holds that leg's pitch
+    joints (their axes leave the plane) while their twins move: no mirror by default, and --symmetric
+    says why."""
+    from dataclasses import replace
+
+    from gaitforge.cli import build_parser
+    from gaitforge.cmd_plan import settings_from_args
+
+    m = quad()
+    m = replace(m, initial_joints=tuple(dict(m.initial_joints, lf_abd=0.05).items()))
+    ap = build_parser()
+    assert settings_from_args(m, ap.parse_args(["plan", "x", "--cycle"])).symmetric is False
+    assert settings_from_args(quad(), ap.parse_args(["plan", "x", "--cycle"])).symmetric is True
+    with pytest.raises(PlannerInputError, match="twin .* is held still"):
+        coordinate_mirror(m, get_dynamics(m, "sagittal").layout)
+
+
+def test_a_mirrored_3d_cycle_leaves_its_sideways_start_free():
+    """y[k + N/2] = -y[k] centres the sway; y[0] is not pinned as well (a walk's sway and yaw cross zero
+    a quarter period apart), while yaw[0] stays the time origin."""
+    from planner.nlp import build_nlp
+
+    m = quad()
+    dyn = get_dynamics(m, "3d")
+    names = list(dyn.layout.q_names)
+    for sym, free in ((True, True), (False, False)):
+        nlp = build_nlp(m, dyn, PlanSettings(mode="3d", task="cycle", speed=0.3, nodes=8, symmetric=sym).validate())
+        lb, ub = (nlp.vars.view(a, "q") for a in (nlp.lbw, nlp.ubw))
+        iy, iw = names.index("base_y"), names.index("base_yaw")
+        assert bool(lb[0, iy] < ub[0, iy]) is free and lb[0, iw] == ub[0, iw] == 0.0

@@ -34,6 +34,12 @@ class Mirror:
     sign: tuple[float, ...]
     contact: tuple[int, ...]
 
+    @property
+    def pairs(self) -> int:
+        """How many joints have a twin other than themselves: 0 for a body with nothing to swap (a
+        one-legged hopper), whose mirrored cycle would only repeat its first half."""
+        return sum(1 for i, t in enumerate(self.joint) if t > i)
+
 
 def _zero_pose_frames(m: Morphology):
     """Each body's rotation and origin in the base frame, and each joint's origin and world axis, at q = 0."""
@@ -75,8 +81,10 @@ def mirror_of(m: Morphology) -> Mirror:
                 continue
             same = S @ jaxis[i] if j.type == "prismatic" else -S @ jaxis[i]   # the twin's axis for sign +1
             for sg, target in ((1.0, same), (-1.0, -same)):
-                err = float(np.linalg.norm(jaxis[k] - target))
-                if err <= AXIS_TOL and (best_err is None or err < best_err):
+                # ties go to another joint: two legs drawn on the midline (a planar walker's) are each
+                # other's twins, not each its own
+                err = (round(float(np.linalg.norm(jaxis[k] - target)), 9), k == i)
+                if err[0] <= AXIS_TOL and (best_err is None or err < best_err):
                     best, best_err, best_sign = k, err, sg
         if best is None:
             lonely.append(j.name)
