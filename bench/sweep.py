@@ -175,8 +175,8 @@ def plan_creature(i: int, config: dict) -> dict:
                 s = s.with_(task="cycle", speed=dist / (config["nodes"] * h), nodes=CYCLE_NODES,
                             symmetric=mirrors(m, mode), distance=PlanSettings.distance)
                 row["distance_m"] = None
-            row["symmetric"] = s.symmetric
             s = s.with_(**config["overrides"]).validate()
+            row["symmetric"] = s.symmetric
             r = (plan if hm is not None else plan_to_step_target)(m, s, folder / "plan", quiet=True)
             row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                        solve_s=time.perf_counter() - t0,
