@@ -170,10 +170,10 @@ def plan_creature(i: int, config: dict) -> dict:
             else:                                            # as gaitforge plan: the band for its size
                 s = s.with_(height_band=body_band(m, mode))
             if config.get("cycle"):          # the reach's mean speed, mirrored as gaitforge plan --cycle mirrors
-                from gaitforge.cmd_plan import mirrors
+                from planner.symmetry import can_mirror
 
                 s = s.with_(task="cycle", speed=dist / (config["nodes"] * h), nodes=CYCLE_NODES,
-                            symmetric=mirrors(m, mode), distance=PlanSettings.distance)
+                            symmetric=can_mirror(m, mode), distance=PlanSettings.distance)
                 row["distance_m"] = None
             s = s.with_(**config["overrides"]).validate()
             row["symmetric"] = s.symmetric

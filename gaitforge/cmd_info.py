@@ -29,7 +29,7 @@ def mirror_line(m) -> str:
     try:
         mi = mirror_of(m)
     except AsymmetryError as e:
-        return f"mirror image: no ({e.element} {str(e).split(': ', 2)[-1].split(' (')[0]}): cycles are free"
+        return f"mirror image: no ({e.element} {e.reason}): cycles are free"
     pairs = mi.pairs
     if not pairs:
         return "mirror image: its own, but no left-right pair of joints to swap: cycles are free"

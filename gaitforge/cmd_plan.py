@@ -11,6 +11,7 @@ from planner.nlp import METHOD_BAND, METHOD_GRF
 from planner.plan import REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_to_step_target, reach_nodes
 from planner.settings import PlanSettings
 from planner.step_accuracy import METHOD_STEP, finer_step
+from planner.symmetry import can_mirror
 from planner.transcription import TRANSCRIPTIONS
 from planner.trajectory import Trajectory, TrajectoryFileError
 from urdf_io import MorphologyError, load_character
@@ -276,23 +277,7 @@ def _symmetric(args, m, cycle: bool, nodes: int, mode: str) -> bool:
         return False                # the file's or the default mirror yields to a turn or an odd --nodes
     if m.planning.symmetric is not None:
         return m.planning.symmetric
-    return mirrors(m, mode)
-
-
-def mirrors(m, mode: str = "sagittal") -> bool:
-    """Whether a ``mode`` plan of ``m`` can mirror its cycle's halves: ``m`` is its own mirror image
-    across its base's x-z plane with a pair of joints to swap (``urdf_io.symmetry``), and its twins are
-    planned alike (a lopsided start pose can hold one knee of a pair out of the sagittal plane)."""
-    from planner.dynamics import layout
-    from planner.errors import ImpossibleTaskError
-    from planner.symmetry import coordinate_mirror
-    from urdf_io.errors import AsymmetryError
-
-    try:
-        coordinate_mirror(m, layout(m, mode))
-    except (AsymmetryError, ImpossibleTaskError):
-        return False
-    return True
+    return can_mirror(m, mode)
 
 
 def _froude(value: float | None) -> float | None:
@@ -526,7 +511,7 @@ def _run(args, stop) -> int:
         print("  mirror-symmetric cycle: the second half period is the first with left and right swapped"
               + (" (--no-symmetric for a free one)" if getattr(args, "symmetric", None) is None else ""), file=sys.stderr)
     elif (s.task == "cycle" and s.nodes % 2 and getattr(args, "symmetric", None) is None and not args.quiet
-          and not s.turn_rate and mirrors(m, s.mode)):
+          and not s.turn_rate and can_mirror(m, s.mode)):
         print(f"  free cycle: {s.nodes} steps are odd, and a mirror-symmetric one needs an even number (--nodes "
               f"{s.nodes + 1})", file=sys.stderr)
     if not args.quiet:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.trajectory import TrajectoryFileError, npz_error_text
+from planner.trajectory import TrajectoryFileError, loop_nodes, npz_error_text
 
 _ARRAYS = ("t", "x_names", "x_ref", "u_names", "u_ref", "K", "u_max")
 
@@ -86,11 +86,9 @@ class Gains:
         periodic: its gains depend on deviations, which the advance does not change)."""
         if loops <= 1:
             return self
-        N = self.n_intervals
         d = self.x_ref[-1] - self.x_ref[0]
         T = float(self.t[-1] - self.t[0])
-        r1 = np.append(np.repeat(np.arange(loops), N), loops - 1)
-        k1 = np.append(np.tile(np.arange(N), loops), N)
+        k1, r1 = loop_nodes(self.n_intervals, loops)
         return Gains(self.t[k1] + T * r1, self.x_names, self.x_ref[k1] + r1[:, None] * d, self.u_names,
                      np.tile(self.u_ref, (loops, 1)), np.tile(self.K, (loops, 1, 1)), self.u_max)
 

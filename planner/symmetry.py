@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.dynamics import Layout
+from planner.dynamics import Layout, layout
 from planner.errors import ImpossibleTaskError
+from urdf_io.errors import AsymmetryError
 from urdf_io.morphology import Morphology
 from urdf_io.symmetry import mirror_of
 
@@ -61,3 +62,14 @@ def coordinate_mirror(m: Morphology, lay: Layout) -> CoordinateMirror:
                                       "is held still: their motions cannot mirror")
         twin[i], sign[i] = index[other], mi.sign[jm]
     return CoordinateMirror(twin=twin, sign=sign, contact=np.array(mi.contact, dtype=int))
+
+
+def can_mirror(m: Morphology, mode: str = "sagittal") -> bool:
+    """Whether a ``mode`` plan of ``m`` can mirror its cycle's halves: ``m`` is its own mirror image
+    across its base's x-z plane with a pair of joints to swap, and its twins are planned alike (a
+    lopsided start pose can hold one knee of a pair out of the sagittal plane)."""
+    try:
+        coordinate_mirror(m, layout(m, mode))
+    except (AsymmetryError, ImpossibleTaskError):
+        return False
+    return True

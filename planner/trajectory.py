@@ -36,6 +36,12 @@ FLAT_JSON = '{"kind": "flat"}'
 OPTIONAL = {"terrain": FLAT_JSON}     # fields added after the first files were written: their default
 
 
+def loop_nodes(N: int, loops: int) -> tuple[np.ndarray, np.ndarray]:
+    """(node k, period r) of every node of ``loops`` periods of N intervals played on end: N nodes per
+    period, then the last period's end node."""
+    return np.append(np.tile(np.arange(N), loops), N), np.append(np.repeat(np.arange(loops), N), loops - 1)
+
+
 class TrajectoryFileError(ValueError):
     """A trajectory file is missing, unreadable, or breaks the contract (the message says which)."""
 
@@ -94,6 +100,12 @@ class Trajectory:
     def joint_qd(self) -> np.ndarray:
         return self.qd[:, self.n_base:]
 
+    @property
+    def turns(self) -> bool:
+        """A cycle whose yaw advances over its period (a turning cycle: its periods are rotated copies)."""
+        names = list(self.q_names)
+        return "base_yaw" in names and abs(self.q[-1, names.index("base_yaw")] - self.q[0, names.index("base_yaw")]) > 1e-6
+
     def looped(self, loops: int) -> "Trajectory":
         """A straight cycle played ``loops`` times on end: each period repeats the first moved on by its
         advance (q[N] - q[0]: the stride, and on a slope its climb), times, torques and forces repeated.
@@ -101,15 +113,12 @@ class Trajectory:
         ValueError (its periods are rotated copies, not translated ones)."""
         if self.task != "cycle" or loops <= 1:
             return self
-        N = self.n_intervals
-        d = self.q[-1] - self.q[0]
-        if "base_yaw" in self.q_names and abs(d[list(self.q_names).index("base_yaw")]) > 1e-6:
+        if self.turns:
             raise ValueError("a turning cycle's periods are rotated copies: it is replayed one period")
+        d = self.q[-1] - self.q[0]
         dp = self.base_pos[-1] - self.base_pos[0]
         T = float(self.t[-1] - self.t[0])
-        r = np.repeat(np.arange(loops), N)
-        r1 = np.append(r, loops - 1)                       # the nodes: N per loop, then the last
-        k1 = np.append(np.tile(np.arange(N), loops), N)
+        k1, r1 = loop_nodes(self.n_intervals, loops)
         return replace(
             self, t=self.t[k1] + T * r1, q=self.q[k1] + r1[:, None] * d, qd=self.qd[k1],
             base_pos=self.base_pos[k1] + r1[:, None] * dp, base_quat_wxyz=self.base_quat_wxyz[k1],

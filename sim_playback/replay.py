@@ -983,7 +983,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     within = res.within_tolerance()
     modes = [control] + [c for c in ("feedback", "wbc", "pd", "open-loop")
                          if c != control and (c != "feedback" or gains is not None)]
-    loops = loops if traj.task == "cycle" and not _turns(traj) else 1
+    loops = loops if traj.task == "cycle" and not traj.turns else 1
     run, law = traj.looped(loops), (gains.looped(loops) if gains is not None else None)
     replays, not_run = {}, {}
     for c in modes:
@@ -1003,7 +1003,7 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
 
     steps = step_check(traj, morph, length=L)
     periods = (f" in {loops} periods" if loops > 1 else
-               " in one period (--loops N replays N on end)" if traj.task == "cycle" and not _turns(traj) else "")
+               " in one period (--loops N replays N on end)" if traj.task == "cycle" and not traj.turns else "")
     heavier = mass_mismatch(traj, morph)
     checks = [Check("model", not heavier, heavier)] if heavier else []
     checks += [_plan_check(report, integrator)]
@@ -1036,12 +1036,6 @@ def verify(traj: Trajectory, morph: Morphology, report: dict | None = None,
     checks += [p.check_for(traj.mass) for p in perturbed]
     return VerifyReport(residuals=res.to_dict(), residuals_within=within, control=control, replays=replays,
                         local=loc, perturbed=perturbed, checks=tuple(checks), steps=steps, loops=loops)
-
-
-def _turns(traj: Trajectory) -> bool:
-    """Whether a cycle turns (its yaw advances over the period): its periods are rotated copies."""
-    names = list(traj.q_names)
-    return "base_yaw" in names and abs(traj.q[-1, names.index("base_yaw")] - traj.q[0, names.index("base_yaw")]) > 1e-6
 
 
 def _held_check(report: dict | None) -> Check | None:

@@ -106,4 +106,8 @@ class VariantError(MorphologyError):
 
 class AsymmetryError(MorphologyError):
     """A body that is not its own mirror image across the base's x-z plane (a joint or contact with no
-    mirrored twin), asked for a mirror-symmetric gait."""
+    mirrored twin), asked for a mirror-symmetric gait; ``reason`` says why in a few words."""
+
+    def __init__(self, file, element: str, message: str, reason: str = ""):
+        self.reason = reason
+        super().__init__(file, element, message)

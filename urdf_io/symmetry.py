@@ -102,7 +102,8 @@ def mirror_of(m: Morphology) -> Mirror:
                              "pose, a joint of the same type at its origin mirrored, y -> -y, on the twin of its "
                              "parent, its axis mirrored)"
                              + (f"; nor has {', '.join(repr(n) for n in roots[1:4])}" if len(roots) > 1 else "")
-                             + ": this body cannot walk a mirror-symmetric gait")
+                             + ": this body cannot walk a mirror-symmetric gait",
+                             reason="carries a contact but has no mirror twin across the base's x-z plane")
     ctwin: list[int] = []
     for c, contact in enumerate(m.contacts):
         cands = [d for d, other in enumerate(m.contacts)
@@ -111,12 +112,13 @@ def mirror_of(m: Morphology) -> Mirror:
             raise AsymmetryError(m.source, f"contact {contact.name!r}",
                                  "has no mirror twin across the base's x-z plane (a contact on its body's twin at its "
                                  "point mirrored, y -> -y, at the zero pose): this body cannot walk a "
-                                 "mirror-symmetric gait")
+                                 "mirror-symmetric gait", reason="has no mirror twin across the base's x-z plane")
         ctwin.append(min(cands, key=lambda d: float(np.linalg.norm(cpos[d] - S @ cpos[c]))))
     if any(ctwin[ctwin[c]] != c for c in range(len(ctwin))):
         bad = next(c for c in range(len(ctwin)) if ctwin[ctwin[c]] != c)
         raise AsymmetryError(m.source, f"contact {m.contacts[bad].name!r}",
-                             "shares its mirror twin with another contact: two contacts at the same point?")
+                             "shares its mirror twin with another contact: two contacts at the same point?",
+                             reason="shares its mirror twin with another contact")
     return Mirror(joint=tuple(twin.get(i, -1) for i in range(len(m.joints))),
                   sign=tuple(sign.get(i, 0.0) for i in range(len(m.joints))), contact=tuple(ctwin))
 
