@@ -66,6 +66,8 @@ def register(sub) -> None:
     p.add_argument("--servos", required=True, help="servos.toml, or a character (folder or bundled name) that has one")
     p.add_argument("--no-pace", action="store_true", help="do not pace bytes at the baud rate")
     p.add_argument("--tau", type=float, default=0.02, metavar="S", help="position response time constant")
+    p.add_argument("--latency-ms", type=float, default=0.0, metavar="MS",
+                   help="hold every reply this long, as a USB adapter's latency timer does (default 0)")
     p.add_argument("--realtime", action="store_true",
                    help="run the emulator thread under SCHED_FIFO when permitted (as real servos never wait)")
     p.add_argument("--sim", metavar="CHARACTER", help="the servos drive a MuJoCo model of CHARACTER (standing "
@@ -202,6 +204,10 @@ def _play(args, smap, sched, stop=None) -> int:
         summary = play(sched, smap, port=args.port, log_path=args.log, ramp_s=args.ramp,
                        realtime=args.realtime, stop=stop)
     print(summary.text())
+    if summary.slow_motion:
+        print(f"gaitforge play: the playback ran in slow motion ({summary.achieved_rate_hz:.2f} of "
+              f"{summary.rate_hz:.6g} Hz): exit {exitcodes.HARDWARE_FAULT}", file=sys.stderr)
+        return exitcodes.HARDWARE_FAULT
     return exitcodes.OK
 
 
@@ -278,6 +284,10 @@ def cmd_mockbus(args) -> int:
     if not (math.isfinite(args.tau) and args.tau > 0):
         print(f"gaitforge mockbus: error: --tau {args.tau!r}: must be a positive number of seconds", file=sys.stderr)
         return exitcodes.BAD_INPUT
+    if not (math.isfinite(args.latency_ms) and 0 <= args.latency_ms <= 1000):
+        print(f"gaitforge mockbus: error: --latency-ms {args.latency_ms!r}: must be a number of ms from 0 to 1000",
+              file=sys.stderr)
+        return exitcodes.BAD_INPUT
     rig = None
     if args.sim is None and (args.plan is not None or args.animation is not None):
         print(f"gaitforge mockbus: error: --{'plan' if args.plan is not None else 'animation'} needs --sim CHARACTER",
@@ -291,7 +301,7 @@ def cmd_mockbus(args) -> int:
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         with MockBus.from_servo_map(smap, pace=not args.no_pace, tau_s=args.tau, realtime=args.realtime,
-                                    backend=rig.servos if rig else None) as bus:
+                                    backend=rig.servos if rig else None, latency_s=args.latency_ms / 1e3) as bus:
             print(bus.path, flush=True)
             ids = ", ".join(str(i) for i in bus.ids)
             print(f"mockbus: servos {ids} at {smap.baudrate} baud on {bus.path} "

@@ -364,14 +364,17 @@ class MockBus:
     """Emulated servos behind a pseudo-terminal. ``servos``: mapping or pairs of id -> ServoModel."""
 
     def __init__(self, servos, *, baudrate: int = 1_000_000, pace: bool = False, tau_s: float = 0.02,
-                 stall_overload_s: float = 0.1, realtime: bool = False, backend=None):
+                 stall_overload_s: float = 0.1, realtime: bool = False, backend=None, latency_s: float = 0.0):
         pairs = list(servos.items()) if isinstance(servos, dict) else list(servos)
         ids = [i for i, _ in pairs]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate servo ids in {ids}")
         if not (math.isfinite(tau_s) and tau_s > 0):
             raise ValueError(f"position time constant tau_s {tau_s!r} s: must be a positive number")
+        if not (math.isfinite(latency_s) and latency_s >= 0):
+            raise ValueError(f"latency_s {latency_s!r} s: must be a number >= 0")
         now = time.monotonic()
+        self.latency_s = float(latency_s)    # every reply held this long (a USB adapter's latency timer)
         self.baudrate = int(baudrate)
         self.pace = pace
         self.realtime = realtime
@@ -650,6 +653,8 @@ class MockBus:
                 if s.reboot_pending:
                     s.reboot_pending = False
                     s.reset_ram()
+        if out:
+            hold = max(hold, self.latency_s)     # the adapter hands replies over when its timer runs out
         if hold:
             time.sleep(hold)
         if self.pace:

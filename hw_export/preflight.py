@@ -8,13 +8,17 @@ Current of the frame's torque only.
 
 :func:`plan_playback` checks a schedule against a servo map without touching a port and returns the
 :class:`PlaybackPlan` (servo units per frame and the wire-time budget); :func:`check_bus` then pings
-each servo and checks its model number and configured limits. Each refusal is a
+each servo and checks its model number and configured limits, and :func:`check_timing` times real
+feedback reads (a bus whose replies come late, from a USB adapter's latency timer, say, would play the
+schedule in slow motion). Each refusal is a
 :class:`~hw_export.errors.PreflightError` naming the joint and, where one is at fault, the frame.
 """
 from __future__ import annotations
 
 import difflib
 import math
+import statistics
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +41,9 @@ FEEDBACK_ADDR, FEEDBACK_SIZE = 126, 10   # present current/load, velocity, posit
 STATUS_OVERHEAD = 11           # bytes of a status packet besides its data
 TORQUE_CHECK_BYTES = 14 + STATUS_OVERHEAD + 1   # a READ of Torque Enable (64) and its reply, on some ticks
 SYNC_OVERHEAD = 14             # bytes of a sync instruction besides its per-servo data
+TORQUE_CHECK_S = 0.25          # s: during play each servo's Torque Enable is read back about this often
+TIMING_SAMPLES = 7             # check_timing: feedback reads timed before torque (their median counts)
+TIMING_SHARE = 0.9             # ... the bus may take at most this share of a period per tick on average
 
 
 def _read_bytes(n: int) -> int:
@@ -328,6 +335,83 @@ def check_bus(bus, plan: PlaybackPlan, ramp_s: float | None = None) -> None:
                 raise PreflightError(f"{_where(s, k, plan.schedule)}: goal current {col[k]} units is over "
                                      f"the servo's configured Current Limit {limit}", joint=s.joint, frame=k,
                                      servo_id=s.id)
+
+
+def check_stride(rate_hz: float, n_servos: int) -> int:
+    """Frames between two Torque Enable read-backs during play (one servo each, in turn), so that each
+    servo is read about every :data:`TORQUE_CHECK_S` seconds."""
+    return max(1, int(TORQUE_CHECK_S * rate_hz / max(n_servos, 1)))
+
+
+@dataclass(frozen=True)
+class BusTiming:
+    """Measured bus time (s): ``read_s`` the median SYNC READ of the largest feedback group, of which
+    ``wait_s`` is beyond its bytes' wire time (latency: the adapter's timer, the servos' Return Delay
+    Time, the host); ``check_s`` the median READ of one Torque Enable; ``write_s`` a frame's sync write
+    on the wire (it has no reply)."""
+
+    read_s: float
+    wait_s: float
+    check_s: float
+    write_s: float
+    n_servos: int
+    baudrate: int
+    feedback_hz: float
+
+    def mean_tick_s(self, rate_hz: float) -> float:
+        """Bus time per tick at ``rate_hz`` (feedback at ``min(feedback_hz, rate_hz)``, read in groups as
+        :func:`plan_playback` splits them): the write, a group's read, and the read-back's share."""
+        every = max(1, int(round(rate_hz / min(self.feedback_hz, rate_hz))))
+        group = -(-self.n_servos // every)
+        read = self.wait_s + _read_bytes(group) * 10.0 / self.baudrate
+        return self.write_s + read + self.check_s / check_stride(rate_hz, self.n_servos)
+
+    def fits(self, rate_hz: float) -> bool:
+        return self.mean_tick_s(rate_hz) <= TIMING_SHARE / rate_hz
+
+    def max_rate_hz(self, below: float) -> int:
+        """The highest whole rate up to ``below`` Hz this bus keeps (0: none)."""
+        return next((r for r in range(int(below), 0, -1) if self.fits(r)), 0)
+
+
+def check_timing(bus, plan: PlaybackPlan, feedback_hz: float, samples: int = TIMING_SAMPLES) -> BusTiming:
+    """Time real feedback reads before torque is on (harmless: reads only) and refuse a bus that cannot
+    keep the schedule's rate: each tick writes every servo and reads one feedback group, so ticks slower
+    than the period would play the gait in slow motion, a different gait. ``feedback_hz``: the servo
+    map's. Raises PreflightError naming the measured and the needed time and the highest rate that fits."""
+    every = plan.budget.feedback_every
+    group = max((plan.feedback_group(k) for k in range(every)), key=len)
+    ids = tuple(plan.servos[i].id for i in group)
+    reads, checks = [], []
+    for _ in range(max(1, samples)):
+        t = time.monotonic()
+        bus.sync_read(FEEDBACK_ADDR, FEEDBACK_SIZE, ids)
+        reads.append(time.monotonic() - t)
+    for _ in range(max(1, samples // 2)):
+        t = time.monotonic()
+        bus.read(plan.servos[0].id, 64, 1)
+        checks.append(time.monotonic() - t)
+    read = statistics.median(reads)
+    timing = BusTiming(read_s=read, wait_s=max(0.0, read - plan.budget.read_s), check_s=statistics.median(checks),
+                       write_s=plan.budget.write_s, n_servos=len(plan.servos), baudrate=plan.budget.baudrate,
+                       feedback_hz=feedback_hz)
+    rate = plan.schedule.rate_hz
+    if not timing.fits(rate):
+        cause = (f"; {timing.wait_s * 1e3:.1f} ms of each read is waiting, not bytes: most often a USB adapter's "
+                 "latency timer (set it to 1 ms) or the servos' Return Delay Time" if timing.wait_s > 1e-3 else "")
+        top = timing.max_rate_hz(rate)
+        if not top:
+            lower = "no rate of 1 Hz or more fits"
+        else:
+            lower = (f"make the schedule at {top} Hz or less (gaitforge schedule --rate {top})"
+                     + (f" with feedback_hz = {top} or less in the servo map" if top < feedback_hz else ""))
+        raise PreflightError(
+            f"timing: a feedback read of {len(ids)} servo{'s' if len(ids) != 1 else ''} took {read * 1e3:.1f} ms on "
+            f"{bus.port_name} (median of {len(reads)}; {plan.budget.read_s * 1e3:.2f} ms of it on the wire at "
+            f"{plan.budget.baudrate} baud){cause}: a tick needs {timing.mean_tick_s(rate) * 1e3:.1f} ms of bus time "
+            f"on average, over {TIMING_SHARE:.0%} of the {1e3 / rate:.1f} ms period at {rate:.6g} Hz, so the servos "
+            f"would play the gait in slow motion; {lower}, or make the bus faster; before torque was enabled")
+    return timing
 
 
 def _check_no_ramp_start(bus, plan: PlaybackPlan, i: int) -> None:

@@ -46,7 +46,8 @@ import numpy as np
 from hw_export.errors import (HardwareFault, PlaybackAborted, PlaybackInterrupted, PortFault, PreflightError,
                               TorqueLost)
 from hw_export.models import MODE_CURRENT, MODE_CURRENT_POSITION, MODE_POSITION
-from hw_export.preflight import FEEDBACK_ADDR, FEEDBACK_SIZE, PlaybackPlan, check_bus, plan_playback
+from hw_export.preflight import (FEEDBACK_ADDR, FEEDBACK_SIZE, PlaybackPlan, check_bus,
+                                 check_stride, check_timing, plan_playback)
 from hw_export.sdkbus import SdkBus
 from hw_export.servomap import ServoMap
 from hw_export.units import (current_units_to_torque, from_bytes, profile_velocity_units, ticks_to_rad,
@@ -55,7 +56,7 @@ from planner.schedule import Schedule
 
 RAMP_PEAK = 1.875                  # peak speed of a smoothstep over T is 1.875 x distance / T
 RAMP_SPEED_FRACTION = 0.5          # the ramp is lengthened to stay within this fraction of max speed
-TORQUE_CHECK_S = 0.25             # s: during play each servo's Torque Enable is read back about this often
+SLOW_MOTION_SHARE = 0.95         # a playback whose frames went out slower than this share of the rate failed
 _MODE_VALUE = {"position": MODE_POSITION, "current_position": MODE_CURRENT_POSITION, "current": MODE_CURRENT}
 
 
@@ -86,9 +87,16 @@ class PlaySummary:
     completed: bool = True
     fault: str | None = None
     realtime: bool = False
+    preflight_tick_ms: float | None = None   # the bus time per tick pre-flight measured (mean, ms)
 
     def to_dict(self) -> dict:
-        return asdict(self) | {"behind_schedule": self.behind_schedule}
+        return asdict(self) | {"behind_schedule": self.behind_schedule, "slow_motion": self.slow_motion}
+
+    @property
+    def slow_motion(self) -> bool:
+        """The motion as a whole ran slow: the frames went out at under :data:`SLOW_MOTION_SHARE` of the
+        schedule's rate (a late frame or two, caught up, is not slow motion; ``behind_schedule`` is)."""
+        return bool(self.frames_sent > 1 and self.achieved_rate_hz < SLOW_MOTION_SHARE * self.rate_hz)
 
     @property
     def behind_schedule(self) -> bool:
@@ -114,7 +122,12 @@ class PlaySummary:
         lines.append(f"end: {'torque held' if self.at_end == 'hold' else 'torque disabled'}"
                      + ("; streamed under SCHED_FIFO" if self.realtime else "")
                      + (f"; log: {self.log_path}" if self.log_path else ""))
-        if self.behind_schedule:
+        if self.slow_motion:
+            lines.append(f"FAILED: the servos played the gait in slow motion ({self.achieved_rate_hz:.2f} of "
+                         f"{self.rate_hz:.6g} Hz, under {SLOW_MOTION_SHARE:.0%}), a different gait from the plan's; "
+                         "check the bus load (dry run), the baud rate and the adapter's latency timer, or play a "
+                         "schedule at a lower rate (gaitforge schedule --rate)")
+        elif self.behind_schedule:
             lines.append(f"WARNING: playback fell behind the schedule (latest frame {self.lateness_max_ms:.1f} ms late, "
                          f"{self.achieved_rate_hz:.2f} of {self.rate_hz:.6g} Hz): the servos moved slower than "
                          "planned; check the bus load (dry run), the baud rate and the adapter's latency timer")
@@ -367,6 +380,8 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
     try:
         try:
             check_bus(bus, plan, ramp_s=ramp_s)
+            _check_stop(stop)
+            state["timing"] = check_timing(bus, plan, smap.feedback_hz)
         except HardwareFault as e:
             raise PreflightError(f"pre-flight: {e}{_remedy(e)}", joint=e.joint, servo_id=e.servo_id) from None
         _check_stop(stop)
@@ -377,7 +392,8 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         prio.fast()
         try:
             state["law"] = law
-            summary = replace(_run(bus, plan, smap, log, ramp_s, spin_s, on_tick, state), realtime=prio.active)
+            summary = replace(_run(bus, plan, smap, log, ramp_s, spin_s, on_tick, state), realtime=prio.active,
+                              preflight_tick_ms=state["timing"].mean_tick_s(schedule.rate_hz) * 1e3)
         finally:
             prio.normal()
         log.path.with_suffix(".summary.json").write_text(json.dumps(summary.to_dict(), indent=2) + "\n")
@@ -436,7 +452,9 @@ def _partial_summary(plan: PlaybackPlan, smap: ServoMap, state: dict, bus: SdkBu
         return
     log.close()
     try:
-        summary = replace(_summary(plan, smap, rec, bus.retries_used, log.path), completed=False, fault=fault)
+        timing = state.get("timing")
+        summary = replace(_summary(plan, smap, rec, bus.retries_used, log.path), completed=False, fault=fault,
+                          preflight_tick_ms=timing.mean_tick_s(plan.schedule.rate_hz) * 1e3 if timing is not None else None)
         log.path.with_suffix(".summary.json").write_text(json.dumps(summary.to_dict(), indent=2) + "\n")
     except (OSError, ValueError, IndexError):
         pass
@@ -579,7 +597,7 @@ def _check_stop(stop: threading.Event | None) -> None:
 def torque_check_stride(plan: PlaybackPlan) -> int:
     """Frames between two Torque Enable read-backs during play (one servo each, in turn), so that each
     servo is read about every :data:`TORQUE_CHECK_S` seconds."""
-    return max(1, int(TORQUE_CHECK_S * plan.schedule.rate_hz / max(len(plan.servos), 1)))
+    return check_stride(plan.schedule.rate_hz, len(plan.servos))
 
 
 def _check_torque(bus: SdkBus, plan: PlaybackPlan, k: int, stride: int) -> None:

@@ -174,3 +174,25 @@ def test_schedule_then_dry_run(tmp_path, capsys):
     toml = os.path.join(ROOT, "characters", "finger_runner", "servos.toml")
     assert main(["play", str(tmp_path / "s.csv"), "--servos", toml, "--dry-run"]) == 0
     assert "4 servos, 101 frames" in capsys.readouterr().out
+
+
+@pytest.mark.timeout(60)
+def test_play_that_ran_in_slow_motion_exits_6(fast_sdk, files, capsys):
+    """A bus that turns slow mid-run (every reply 15 ms late at 100 Hz): the run ends, but it is not a
+    success."""
+    sched, csv, toml, tmp = files
+    smap = load_servo_map(toml)
+    with MockBus.from_servo_map(smap) as mb:
+        with after_writes(mb, 10, lambda: setattr(mb, "latency_s", 0.015)) as w:
+            code = main(["play", csv, "--servos", toml, "--port", mb.path, "--log", str(tmp / "log.csv")])
+        assert w.fired
+    out, err = capsys.readouterr()
+    assert code == 6, out + err
+    assert "slow motion" in out and "exit 6" in err
+
+
+@pytest.mark.timeout(60)
+def test_mockbus_latency_option_is_checked(files, capsys):
+    sched, csv, toml, tmp = files
+    assert main(["mockbus", "--servos", toml, "--latency-ms", "-3"]) == 2
+    assert "--latency-ms" in capsys.readouterr().err

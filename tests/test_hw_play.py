@@ -172,9 +172,12 @@ def test_falling_behind_is_flagged():
     base = {f.name: 0.0 for f in fields(PlaySummary) if f.default is f.default_factory is __import__("dataclasses").MISSING}
     base.update(frames=100, frames_sent=100, ramp_frames=0, feedback_reads=0, retries=0, rate_hz=100.0)
     on_time = PlaySummary(**(base | {"achieved_rate_hz": 100.0, "lateness_max_ms": 3.0}))
-    late = PlaySummary(**(base | {"achieved_rate_hz": 50.4, "lateness_max_ms": 1595.0}))
-    assert not on_time.behind_schedule and "WARNING" not in on_time.text()
+    late = PlaySummary(**(base | {"achieved_rate_hz": 99.0, "lateness_max_ms": 25.0}))      # a hiccup, caught up
+    slow = PlaySummary(**(base | {"achieved_rate_hz": 50.4, "lateness_max_ms": 1595.0}))
+    assert not on_time.behind_schedule and "WARNING" not in on_time.text() and not on_time.slow_motion
     assert late.behind_schedule and "fell behind" in late.text() and late.to_dict()["behind_schedule"]
+    assert not late.slow_motion and "FAILED" not in late.text()
+    assert slow.slow_motion and "FAILED" in slow.text() and slow.to_dict()["slow_motion"]
 
 
 @pytest.mark.timeout(30)
@@ -349,3 +352,48 @@ def test_realtime_is_restored_afterwards(fast_sdk, tmp_path):
         summary = play(sched, smap, port=mb.path, log_path=tmp_path / "rt.csv", realtime=True)
     assert summary.realtime == permitted and os.sched_getscheduler(0) == before
     assert json.loads((tmp_path / "rt.summary.json").read_text())["realtime"] == permitted
+
+
+@pytest.mark.timeout(60)
+def test_a_bus_too_slow_for_the_rate_is_refused_before_torque_and_plays_at_the_rate_it_names(fast_sdk, tmp_path):
+    """Every reply 12 ms late (a USB adapter's default-ish latency timer) cannot keep 100 Hz: pre-flight
+    times real reads, refuses before any torque, names the cause and the highest rate that fits; at that
+    rate the same bus plays on time."""
+    import re
+
+    j = J12[:4]
+    smap = servo_map(j)
+    with MockBus.from_servo_map(smap, latency_s=0.012) as mb:
+        with pytest.raises(PreflightError, match="slow motion") as e:
+            play(sine_schedule(j, rate=100), smap, port=mb.path, log_path=tmp_path / "a.csv")
+        msg = str(e.value)
+        assert "latency timer" in msg and "before torque was enabled" in msg, msg
+        assert not any(mb.torque_enabled(i) for i in mb.ids) and mb.goal_writes() == []
+        rate = int(re.search(r"at (\d+) Hz or less", msg).group(1))
+        assert 10 <= rate < 80, msg
+        assert f"feedback_hz = {rate} or less" in msg           # the map's 50 Hz feedback would exceed the rate
+        smap = servo_map(j, feedback_hz=rate)
+        summary = play(sine_schedule(j, rate=rate, duration=1.0), smap, port=mb.path, log_path=tmp_path / "b.csv")
+    assert not (tmp_path / "a.csv").exists()
+    assert summary.completed and not summary.slow_motion, summary.text()
+    assert summary.preflight_tick_ms >= 12.0
+
+
+@pytest.mark.timeout(60)
+def test_a_bus_that_slows_down_mid_run_is_a_failed_playback(fast_sdk, tmp_path):
+    """Pre-flight saw a fast bus; from frame 5 on every reply is 15 ms late at 100 Hz: the run completes
+    (no fault, torque disabled at the end) but it played in slow motion, and says so."""
+    j = J12[:4]
+    smap = servo_map(j)
+
+    def slow_down(k, bus):
+        if k == 5:
+            mb.latency_s = 0.015
+
+    with MockBus.from_servo_map(smap) as mb:
+        summary = play(sine_schedule(j, rate=100, duration=0.6), smap, port=mb.path, log_path=tmp_path / "l.csv",
+                       on_tick=slow_down)
+        assert not any(mb.torque_enabled(i) for i in mb.ids)
+    assert summary.completed and summary.slow_motion and summary.achieved_rate_hz < 80
+    assert "FAILED" in summary.text() and "slow motion" in summary.text()
+    assert json.loads((tmp_path / "l.summary.json").read_text())["slow_motion"] is True
