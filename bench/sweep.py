@@ -24,7 +24,8 @@ import numpy as np
 from bench.common import RESULTS, write
 from planner.errors import PlannerInputError
 from planner.nlp import METHOD_BAND
-from planner.plan import body_band, body_grf, body_length, body_step, plan, plan_to_step_target
+from planner.plan import (body_band, body_grf, body_length, body_step, plan, plan_free_if_mirror_fails,
+                          plan_to_step_target)
 from planner.settings import PlanSettings
 from urdf_io import load_character, write_character
 from urdf_io.morphology import PlanningDefaults
@@ -176,8 +177,13 @@ def plan_creature(i: int, config: dict) -> dict:
                             symmetric=can_mirror(m, mode), distance=PlanSettings.distance)
                 row["distance_m"] = None
             s = s.with_(**config["overrides"]).validate()
-            row["symmetric"] = s.symmetric
-            r = (plan if hm is not None else plan_to_step_target)(m, s, folder / "plan", quiet=True)
+            planner = plan if hm is not None else plan_to_step_target
+            if config.get("cycle") and s.symmetric and "symmetric" not in config["overrides"]:
+                # the mirror is the default there, not asked for: a stalled one gets the free cycle too
+                r = plan_free_if_mirror_fails(m, s, folder / "plan", planner=planner, quiet=True)
+            else:
+                r = planner(m, s, folder / "plan", quiet=True)
+            row["symmetric"] = bool(r.report["settings"]["symmetric"])
             row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                        solve_s=time.perf_counter() - t0,
                        step_err_p90=r.report["step_accuracy"]["joint_error_rad"]["p90"],

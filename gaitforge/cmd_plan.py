@@ -8,7 +8,8 @@ from pathlib import Path
 from gaitforge import exitcodes
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
 from planner.nlp import METHOD_BAND, METHOD_GRF
-from planner.plan import REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_to_step_target, reach_nodes
+from planner.plan import (REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_free_if_mirror_fails,
+                          plan_to_step_target, reach_nodes)
 from planner.settings import PlanSettings
 from planner.step_accuracy import METHOD_STEP, finer_step
 from planner.symmetry import can_mirror
@@ -522,7 +523,12 @@ def _run(args, stop) -> int:
         s = s.with_(torque_speed=servo_torque_speed(smap)).validate()
     out = args.out or Path("runs") / m.name
     warm = Trajectory.load(args.warm_start) if args.warm_start else None
-    r = (plan_to_step_target if own_step else plan)(m, s, out, warm_start=warm, quiet=args.quiet, stop=stop)
+    planner = plan_to_step_target if own_step else plan
+    if s.symmetric and getattr(args, "symmetric", None) is None and m.planning.symmetric is None:
+        # the mirror is our default, not the user's: a mirrored cycle that stalls gets the free one too
+        r = plan_free_if_mirror_fails(m, s, out, planner=planner, warm_start=warm, quiet=args.quiet, stop=stop)
+    else:
+        r = planner(m, s, out, warm_start=warm, quiet=args.quiet, stop=stop)
     rep = r.report
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
@@ -531,6 +537,10 @@ def _run(args, stop) -> int:
           + (f" (Froude {rep['froude']:.2f})" if s.task == "reach" and rep.get("froude") is not None else "")
           + f"; eps {rep['eps']:.2e}; "
           f"cost of transport {rep['cost_of_transport']:.3f}")
+    tried = rep.get("mirror_tried")
+    if tried:
+        print(f"  a free cycle: the mirror-symmetric one did not converge ({tried['status']}; "
+              f"{tried['iterations']} iterations, {tried['wall_s']:.1f} s)")
     if not s.terrain.is_flat:
         print(f"  terrain: {s.terrain.describe()} (contact heights and friction cones measured to its surface)")
     if s.heading is not None or s.goal is not None or s.turn_rate:
@@ -586,6 +596,10 @@ def _run(args, stop) -> int:
     if r.interrupted:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
               file=sys.stderr)
+        return exitcodes.INTERRUPTED
+    if rep.get("free_cycle_interrupted"):
+        print(f"{m.name}: interrupted while planning the free cycle; the mirror-symmetric plan (not converged) is "
+              "kept", file=sys.stderr)
         return exitcodes.INTERRUPTED
     if rep.get("step_refinement_interrupted"):
         print(f"{m.name}: interrupted while planning again at a finer step; the first plan (converged, its steps "

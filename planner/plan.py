@@ -738,6 +738,47 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
         return replace(r2, out_dir=out)         # within the temporary folder's, else a copy then rename)
 
 
+def plan_free_if_mirror_fails(m: Morphology, s: PlanSettings, out_dir: str | Path | None = None, *,
+                              planner=None, warm_start: Trajectory | None = None,
+                              quiet: bool = False, stop: threading.Event | None = None) -> PlanResult:
+    """``planner`` (default :func:`plan`) on ``s``; when ``s`` is a mirror-symmetric cycle that does not
+    converge (and was not interrupted), plan the free cycle too (the same settings, ``symmetric`` off) and
+    keep it if it converges: its report.json has ``mirror_tried`` (the mirrored plan's status, iterations
+    and time). Real robots' mirrored cycles that stall where the free one converges: ODRI Solo12's, and
+    the random creature07's (bench/NOTES.md, twenty-fifth session)."""
+    planner = planner or plan
+    t0 = time.monotonic()
+    r = planner(m, s, out_dir, warm_start=warm_start, quiet=quiet, stop=stop)
+    if not s.symmetric or r.converged or r.interrupted:
+        return r
+    left = None if s.max_time is None else s.max_time - (time.monotonic() - t0)    # --max-time covers both
+    if left is not None and left <= 0:
+        return r
+    _log(f"  the mirror-symmetric cycle did not converge ({r.status}): planning the free cycle as well "
+         "(--symmetric keeps the mirror only)", quiet)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="gaitforge-free-") as tmp:
+        r2 = planner(m, s.with_(symmetric=False, max_time=left).validate(), Path(tmp) if out_dir is not None else None,
+                     warm_start=warm_start, quiet=quiet, stop=stop)
+        if not r2.converged:
+            _log(f"  the free cycle {'was interrupted' if r2.interrupted else 'did not converge either'} "
+                 f"({r2.status}): the mirrored plan is kept", quiet and not r2.interrupted)
+            if r2.interrupted:          # the user stopped it: the kept plan says so, and the command exits 4
+                r.report["free_cycle_interrupted"] = True
+                if out_dir is not None:
+                    _write_report(Path(out_dir), r.report)
+            return r
+        r2.report["mirror_tried"] = {"status": r.status, "iterations": r.report["iterations"],
+                                     "wall_s": r.report["wall_s"]["total"]}
+        if out_dir is None:
+            return r2
+        out = Path(out_dir)
+        _write_report(Path(tmp), r2.report)
+        replace_plan_files(Path(tmp), out)
+        return replace(r2, out_dir=out)
+
+
 def _stage(name: str, nodes: int, o, t_all: float, **extra) -> dict:
     """One stage's entry of report.json: its solve's figures; times in s (``first_iteration_s`` from the
     start of ``plan``)."""

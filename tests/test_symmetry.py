@@ -300,3 +300,36 @@ def test_a_mirrored_3d_cycle_leaves_its_sideways_start_free():
         lb, ub = (nlp.vars.view(a, "q") for a in (nlp.lbw, nlp.ubw))
         iy, iw = names.index("base_y"), names.index("base_yaw")
         assert bool(lb[0, iy] < ub[0, iy]) is free and lb[0, iw] == ub[0, iw] == 0.0
+
+
+def test_a_mirrored_cycle_that_stalls_is_planned_free_too(tmp_path, _private_dynamics_cache):
+    """plan_free_if_mirror_fails, real solves of the Finger Runner's 20-node cycle: the mirrored one cut
+    off after 3 iterations (a stand-in for one that stalls), the free one as the command line plans it;
+    the free plan replaces the mirrored one on disk and its report says what was tried first. With
+    both cut off, the mirrored plan is kept as it was written."""
+    from planner.plan import plan, plan_free_if_mirror_fails
+    from planner.settings import PlanSettings
+
+    m = load_character("finger_runner")
+    s = PlanSettings(task="cycle", speed=1.0, nodes=20, symmetric=True).validate()
+    calls = []
+
+    def stalls_when_mirrored(m_, s_, out, **kw):
+        calls.append(s_.symmetric)
+        return plan(m_, s_.with_(max_iter=3) if s_.symmetric else s_, out, **kw)
+
+    out = tmp_path / "cyc"
+    r = plan_free_if_mirror_fails(m, s, out, planner=stalls_when_mirrored, quiet=True)
+    assert calls == [True, False]
+    assert r.converged and not r.report["settings"]["symmetric"]
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["converged"] and rep["mirror_tried"]["iterations"] <= 3 * 3 + 3   # coarse + fine (+ tighten)
+    assert "Maximum_Iterations" in rep["mirror_tried"]["status"]
+    assert (out / "gains.npz").is_file()
+
+    calls.clear()
+    out2 = tmp_path / "both"
+    r2 = plan_free_if_mirror_fails(m, s.with_(max_iter=3), out2, quiet=True)
+    assert not r2.converged and r2.report["settings"]["symmetric"]
+    rep2 = json.loads((out2 / "report.json").read_text())
+    assert rep2["settings"]["symmetric"] and "mirror_tried" not in rep2
