@@ -2,9 +2,10 @@
 from __future__ import annotations
 
 from gaitforge import exitcodes
+from planner.errors import TerrainError
 from urdf_io import MorphologyError, load_character
 
-ERRORS = [(MorphologyError, exitcodes.BAD_INPUT)]
+ERRORS = [(MorphologyError, exitcodes.BAD_INPUT), (TerrainError, exitcodes.BAD_INPUT)]
 
 
 def register(sub) -> None:
@@ -17,6 +18,10 @@ def run(args) -> int:
     m = load_character(args.character)
     print(m.summary())
     print("  " + mirror_line(m))
+    if m.planning.terrain:       # read as plan reads it: a bad table or map file is an error here too
+        from gaitforge.cmd_plan import terrain_of
+
+        print(f"  terrain (its [planning]): {terrain_of(m, None).describe()}")
     return exitcodes.OK
 
 

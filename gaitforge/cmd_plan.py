@@ -139,7 +139,8 @@ def register(sub) -> None:
     p.add_argument("--terrain", metavar="SPEC",
                    help="the ground: flat, slope:ANGLE_DEG[,X0], stairs:RISE,RUN,X0[,STEPS] or "
                         "heightmap:FILE.csv|png,M_PER_CELL[,SCALE[,X0[,Y0]]] (default: the character's, flat)")
-    p.add_argument("--heading", type=float, metavar="DEG", help="3d reach: the final yaw, degrees (default free)")
+    p.add_argument("--heading", type=float, metavar="DEG", help="3d reach: the final yaw, degrees (default free; "
+                   "taken within +-180, the shorter turn)")
     p.add_argument("--to", metavar="X,Y", help="3d reach: end with the base over the point (X, Y) m instead of "
                                                 "x >= --distance (final heading free unless --heading)")
     p.add_argument("--turn-rate", type=float, metavar="DEG_PER_S",
@@ -160,7 +161,15 @@ def settings_from_args(m, args) -> PlanSettings:
         if args.distance is not None:
             raise PlannerInputError("--to X,Y and --distance: give one goal, not both")
         distance = math.hypot(*goal)
+        if distance == 0:
+            raise PlannerInputError(f"--to {goal[0]:g},{goal[1]:g}: the goal is the start point; to turn on the "
+                                    "spot give --heading DEG alone")
     heading = getattr(args, "heading", None)
+    if heading is not None and math.isfinite(heading):
+        wrapped = -((-heading + 180.0) % 360.0 - 180.0)      # a final yaw is an angle: (-180, 180]
+        if wrapped != heading and not getattr(args, "quiet", False):
+            print(f"  --heading {heading:g}: a final yaw of {wrapped:g} degrees (the shorter turn)", file=sys.stderr)
+        heading = wrapped
     turn = getattr(args, "turn_rate", None)
     mode = args.plane or d.plane
     terrain = terrain_of(m, getattr(args, "terrain", None))
@@ -279,6 +288,12 @@ def _symmetric(args, m, cycle: bool, nodes: int, mode: str) -> bool:
     if m.planning.symmetric is not None:
         return m.planning.symmetric
     return can_mirror(m, mode)
+
+
+def _travel(traj, s: PlanSettings) -> float:
+    """The distance a plan covered, m: forward (x), or in the plane for a goal point (--to)."""
+    d = traj.base_pos[-1, :2] - traj.base_pos[0, :2]
+    return float(math.hypot(*d)) if s.goal is not None else float(d[0])
 
 
 def _froude(value: float | None) -> float | None:
@@ -508,6 +523,9 @@ def _run(args, stop) -> int:
               "0.8 m above its feet up; --height-band, or height_band in the character file's [planning], to choose)",
               file=sys.stderr)
     s = fit_speed_limit(m, s, args)
+    if s.edge_clearance and not s.terrain.has_edges and not args.quiet:
+        print(f"  --edge-clearance: {s.terrain.describe()} has no stair edges to clear; it changes nothing",
+              file=sys.stderr)
     if s.symmetric and not args.quiet:
         print("  mirror-symmetric cycle: the second half period is the first with left and right swapped"
               + (" (--no-symmetric for a free one)" if getattr(args, "symmetric", None) is None else ""), file=sys.stderr)
@@ -533,7 +551,7 @@ def _run(args, stop) -> int:
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
     print(f"{m.name}: {verdict} (solver: {rep['status']}); {rep['iterations']} iterations in {rep['wall_s']['total']:.1f} s; "
-          f"distance {rep['distance_m']:.2f} m in {rep['duration_s']:.2f} s"
+          f"distance {_travel(r.trajectory, s):.2f} m in {rep['duration_s']:.2f} s"
           + (f" (Froude {rep['froude']:.2f})" if s.task == "reach" and rep.get("froude") is not None else "")
           + f"; eps {rep['eps']:.2e}; "
           f"cost of transport {rep['cost_of_transport']:.3f}")

@@ -247,6 +247,10 @@ def run_verify(args) -> int:
         print(f"gaitforge verify: error: --loops {loops}: must be a whole number of periods from 1 to 100",
               file=sys.stderr)
         return exitcodes.BAD_INPUT
+    if loops > 1 and (traj.task != "cycle" or traj.turns):
+        what = "a reach" if traj.task != "cycle" else "a turning cycle (its loop turns the reference; not replayed)"
+        print(f"gaitforge verify: note: --loops {loops} is for a straight cycle; {what}: one replay of the plan",
+              file=sys.stderr)
     gains, gains_path = _gains(args)
     if args.control == "feedback" and gains is None:
         print(f"gaitforge verify: error: --control feedback: no {args.trajectory.with_name('gains.npz')} "
@@ -267,5 +271,8 @@ def run_verify(args) -> int:
         tmp = args.json.with_name(args.json.name + ".part")
         tmp.write_text(json.dumps(d, indent=2, allow_nan=False) + "\n")
         tmp.replace(args.json)
+    T = traj.terrain_model()
+    if not T.is_flat:         # the plan's own ground, stored in trajectory.npz (a map file changed since does not count)
+        print(f"terrain: {T.describe()}, the plan's own (stored with it), simulated the same in MuJoCo")
     print(format_verify(v, note))
     return exitcodes.OK if v.verifies else exitcodes.VERIFY_FAILED

@@ -74,6 +74,8 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             raise ImpossibleTaskError(f"at the initial pose {what} is {-zb.min():.3f} m below the ground (the base "
                                       "is lowered until the lowest contact touches it): change [initial] joints "
                                       "or add a contact there")
+    if s.terrain.kind in ("heightmap", "stairs"):
+        _check_ground_under(s, np.array(dyn.contact_pos(nlp.q_init)))
     if s.task == "cycle" and s.terrain.kind == "slope":
         # a cycle repeats only where the ground does: on the incline, clear of the slope's rounded foot
         xc = np.array(dyn.contact_pos(nlp.q_init))[0]
@@ -101,6 +103,32 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
         if s.distance > 0.5 * s.mu * 9.81 * T_max**2 * 1.0 + 1e-9:
             raise ImpossibleTaskError(f"--distance {s.distance} m is beyond what friction mu={s.mu} allows in "
                                       f"{T_max:.2f} s ({0.5 * s.mu * 9.81 * T_max**2:.2f} m)")
+
+
+def _check_ground_under(s: PlanSettings, P0: np.ndarray) -> None:
+    """Refuse a reach whose feet (``P0``: (3, nc) at the start pose) start or end off a height map (the
+    planner holds the border height outside it, MuJoCo has no ground there: the replay falls into a pit),
+    or start on a stair's rounded edge (no replay stands there)."""
+    t = s.terrain
+    if t.kind == "heightmap":
+        xs, ys = t.grid_axes()
+        dx, dy = s.goal if s.goal is not None else ((s.distance, 0.0) if s.task == "reach" else (0.0, 0.0))
+        for when, x, y in (("start", P0[0], P0[1]), ("end", P0[0] + dx, P0[1] + dy)):
+            if x.min() < xs[0] or x.max() > xs[-1] or y.min() < ys[0] or y.max() > ys[-1]:
+                raise ImpossibleTaskError(
+                    f"the height map {t.source or ''} covers x {xs[0]:.3f} to {xs[-1]:.3f} m and y {ys[0]:.3f} to "
+                    f"{ys[-1]:.3f} m, but at the {when} the feet are at x {x.min():.3f} to {x.max():.3f} m, y "
+                    f"{y.min():.3f} to {y.max():.3f} m: off the map, where the replay has no ground; move the map "
+                    "(its x0 and y0), give a larger one, or plan a shorter distance")
+    elif t.kind == "stairs":
+        edges = t.x0 + t.run * np.arange(t.steps)
+        gap = np.abs(P0[0][:, None] - edges[None, :])
+        if gap.min() < 2 * t.edge:
+            c, i = np.unravel_index(int(np.argmin(gap)), gap.shape)
+            raise ImpossibleTaskError(
+                f"at the start pose a contact stands at x = {P0[0][c]:.3f} m, on the rounded edge of stair {i + 1} "
+                f"(x = {edges[i]:.3f} m) of {t.describe()}: no replay stands there; move the stairs' x0 (e.g. "
+                f"{math.ceil((P0[0].max() + 0.05) * 100) / 100:g}, in front of the feet)")
 
 
 def trajectory_from_values(m: Morphology, nlp: NLP, vals: dict, task: str) -> Trajectory:

@@ -9,6 +9,8 @@ from dataclasses import dataclass, replace
 from planner.errors import PlannerInputError
 from planner.terrain import FLAT, Terrain
 
+MAX_TURN_RATE = 2 * math.pi      # rad/s: a turning cycle's yaw rate at most one turn a second
+
 
 # PlanSettings fields whose ``gaitforge plan`` option has another name (errors name the option a user types)
 _FLAGS = {"goal": "to", "pitch_limit": "pitch-band", "smooth_weight": "smooth", "coarse_factor": "coarse",
@@ -229,6 +231,8 @@ class PlanSettings:
                 bad(name, "must be finite")
         if (self.heading is not None or self.goal is not None) and self.task != "reach":
             bad("heading" if self.heading is not None else "goal", "is for a reach task (a cycle turns with --turn-rate)")
+        if math.isfinite(self.turn_rate) and abs(self.turn_rate) > MAX_TURN_RATE:
+            bad("turn_rate", f"must be within +-{math.degrees(MAX_TURN_RATE):g} degrees per second")
         if self.turn_rate != 0.0 and self.task != "cycle":
             bad("turn_rate", "is for a --cycle (a reach task turns with --heading or --to)")
         if self.symmetric and self.task != "cycle":

@@ -32,6 +32,10 @@ EDGE = 0.005          # m: default rounding of a stair edge or a slope's foot
 EDGE_MARGIN = 0.25    # of a stair's rise: how far limbs pass above its corner and feet swing over it
 EDGE_ZONE = 1 / 16    # of a stair's run: the width of the band along each edge where a foot does not stand
 DEFAULT_STEPS = 10
+MAX_OFFSET = 1e4        # m: x0, y0 at most this far from the start
+MAX_HEIGHT = 1e3        # m: a height map's heights (after its scale) within +-this
+MAX_CELL = 100.0        # m: a height map's cell at most this
+MAX_CELLS = 250_000     # a height map's grid at most this many cells (500 x 500)
 FIELDS = {"flat": (), "slope": ("angle", "x0", "edge"), "stairs": ("rise", "run", "x0", "steps", "edge"),
           "heightmap": ("file", "cell", "scale", "x0", "y0")}
 
@@ -201,8 +205,8 @@ class Terrain:
             bad(f"edge {self.edge!r} must be a positive number of metres")
         if self.kind == "slope" and not (math.isfinite(self.angle_deg) and -60 < self.angle_deg < 60):
             bad(f"angle {self.angle_deg!r} must be between -60 and 60 degrees")
-        if not math.isfinite(self.x0):
-            bad("x0 must be a finite number of metres")
+        if not (math.isfinite(self.x0) and abs(self.x0) <= MAX_OFFSET):
+            bad(f"x0 {self.x0!r} must be a number of metres within +-{MAX_OFFSET:g} of the start")
         if self.kind == "stairs":
             if not (math.isfinite(self.rise) and abs(self.rise) <= 1.0):
                 bad(f"rise {self.rise!r} must be a number of metres within +-1")
@@ -212,13 +216,24 @@ class Terrain:
                 bad(f"steps {self.steps!r} must be an integer from 1 to 200")
         if self.kind == "heightmap":
             H = np.array(self.heights, dtype=float)
+            if H.size == 0:
+                bad(f"the grid {self.source or ''} is empty: no heights in it")
             if H.ndim == 2 and not np.all(np.isfinite(H)):     # the worse fault first: a grid of any size
                 r, c = (int(i) for i in np.argwhere(~np.isfinite(H))[0])
                 bad(f"the grid {self.source or ''} holds a non-finite height ({H[r, c]:g} at row {r + 1}, column {c + 1})")
             if H.ndim != 2 or H.shape[0] < 4 or H.shape[1] < 4:
                 bad(f"the grid {self.source or ''} must be at least 4 x 4 cells, not {H.shape}")
-            if not (math.isfinite(self.cell) and self.cell > 0):
-                bad(f"cell {self.cell!r} must be a positive number of metres per cell")
+            if H.size > MAX_CELLS:
+                bad(f"the grid {self.source or ''} has {H.shape[0]} x {H.shape[1]} cells, more than {MAX_CELLS}: "
+                    "resample it coarser (a plan covers a few metres, and the planner's spline through a larger "
+                    "grid takes minutes to build)")
+            if np.abs(H).max() > MAX_HEIGHT:
+                bad(f"the grid {self.source or ''} reaches {np.abs(H).max():.3g} m (after its scale), beyond +-"
+                    f"{MAX_HEIGHT:g} m: check the height scale")
+            if not (math.isfinite(self.cell) and 0 < self.cell <= MAX_CELL):
+                bad(f"cell {self.cell!r} must be a positive number of metres per cell, at most {MAX_CELL:g}")
+            if not (math.isfinite(self.y0) and abs(self.y0) <= MAX_OFFSET):
+                bad(f"y0 {self.y0!r} must be a number of metres within +-{MAX_OFFSET:g} of the start")
         return self
 
 

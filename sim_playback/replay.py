@@ -160,8 +160,9 @@ class ReplayReport:
     contact_force: np.ndarray          # (M, nc, 3) N, world force of the ground on each contact
     joint_error: np.ndarray            # (M, nj) rad (m), q - q_ref of the planned joints (0 if held)
     torque: np.ndarray                 # (M, nj) N m, the torque applied over the step just taken (0 if held)
-    planned_distance: float            # m, base x at the end minus at the start, in the plan
-    distance: float                    # m, the same in the replay
+    planned_distance: float            # m, base x at the end minus at the start, in the plan (a plan that
+                                       # moves sideways too: its travel in the plane, see _distances)
+    distance: float                    # m, the same in the replay (sideways: its progress that way)
     touched: tuple[tuple[str, float], ...]   # (body, first time s) of non-contact geoms on the ground
     fell: bool
     fell_at: float | None              # s
@@ -658,11 +659,23 @@ def replay(traj: Trajectory, morph: Morphology, settings: ReplaySettings = Repla
         t=ts_a, base_pos=base_a,
         base_pos_plan=plan_base, body_pos=np.array(bodies), contact_pos=np.array(cpos),
         contact_force=np.array(cfrc), joint_error=np.array(jerr), torque=np.array(torq), push_impulse=impulse,
-        planned_distance=float(traj.base_pos[-1, 0] - traj.base_pos[0, 0]),
-        distance=float(base_a[-1, 0] - base_a[0, 0]),
+        **_distances(traj, base_a),
         touched=tuple(sorted(touched.items(), key=lambda kv: kv[1])), fell=fell_at is not None, fell_at=fell_at,
         fell_reason=fell_reason, wall_s=time.perf_counter() - t_wall, contact_mismatches=found,
         contact_agreement=agree)
+
+
+def _distances(traj: Trajectory, base: np.ndarray) -> dict:
+    """``planned_distance`` and ``distance`` of a replay: base x end minus start; for a plan that also
+    moves sideways (a 3d goal point, more than 5% of its forward motion), the planned base's travel in
+    the plane and the replay's progress along that direction (a replay that does not move sideways
+    does not pass)."""
+    d = traj.base_pos[-1, :2] - traj.base_pos[0, :2]
+    r = base[-1, :2] - base[0, :2]
+    n = float(np.hypot(*d))
+    if traj.mode == "3d" and n > 1e-9 and abs(d[1]) > 0.05 * abs(d[0]):
+        return {"planned_distance": n, "distance": float(r @ d) / n}
+    return {"planned_distance": float(d[0]), "distance": float(r[0])}
 
 
 def _contact_match(traj: Trajectory, fn_plan: np.ndarray, t: np.ndarray, force: np.ndarray, pos: np.ndarray,

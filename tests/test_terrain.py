@@ -81,12 +81,18 @@ def test_heightmap_from_csv_and_png(tmp_path):
     ("stairs:0.1,0.001,0", "run 0.001"), ("stairs:0.1,0.3,0,2.5", "steps"), ("waves:3", "kind 'waves'"),
     ("heightmap:nowhere.csv,0.05", "no such file"), ("heightmap:{bad},0.05", "not a CSV grid"),
     ("heightmap:{small},0.05", "at least 4 x 4"), ("heightmap:{ok},-1", "cell -1"),
+    ("heightmap:{ok},0.05,1e160", "check the height scale"), ("heightmap:{empty},0.05", "is empty"),
+    ("heightmap:{big},0.01", "resample it coarser"), ("stairs:0.05,0.25,1e300", "x0 1e+300"),
+    ("slope:5,-2e4", "within +-10000"), ("heightmap:{ok},1e6", "at most 100"),
 ])
 def test_bad_terrain_specs_say_what_is_wrong(spec, words, tmp_path):
     (tmp_path / "bad.csv").write_text("1,2,x\n")
     np.savetxt(tmp_path / "small.csv", np.zeros((2, 2)), delimiter=",")
-    np.savetxt(tmp_path / "ok.csv", np.zeros((5, 5)), delimiter=",")
-    spec = spec.format(bad=tmp_path / "bad.csv", small=tmp_path / "small.csv", ok=tmp_path / "ok.csv")
+    np.savetxt(tmp_path / "ok.csv", np.ones((5, 5)), delimiter=",")
+    (tmp_path / "empty.csv").write_text("")
+    np.savetxt(tmp_path / "big.csv", np.zeros((501, 501)), delimiter=",", fmt="%d")
+    spec = spec.format(bad=tmp_path / "bad.csv", small=tmp_path / "small.csv", ok=tmp_path / "ok.csv",
+                       empty=tmp_path / "empty.csv", big=tmp_path / "big.csv")
     with pytest.raises(TerrainError) as e:
         parse_terrain(spec)
     msg = str(e.value)
@@ -98,7 +104,7 @@ def test_cli_bad_terrain_is_one_line_and_writes_nothing(plan_cli_error):
     assert "stairs:RISE,RUN,X0" in line, err
 
 
-def test_character_file_terrain(tmp_path):
+def test_character_file_terrain(tmp_path, capsys):
     from gaitforge.cmd_plan import terrain_of
     from urdf_io import load_character
     from urdf_io.errors import CharacterFileError
@@ -119,6 +125,15 @@ def test_character_file_terrain(tmp_path):
     toml.write_text(base.replace("[planning]", '[planning]\nterrain = { kind = "dunes" }'))
     with pytest.raises(CharacterFileError, match="planning.terrain.kind"):
         load_character(toml)
+    # info reads the terrain as plan does: it says which, and a bad table or map file fails there too
+    from gaitforge.cli import main
+
+    toml.write_text(base.replace("[planning]", '[planning]\nterrain = { kind = "heightmap", file = "bumps.csv", cell = 0.1 }'))
+    assert main(["info", str(toml)]) == 0
+    assert "terrain (its [planning]): a height map bumps.csv" in capsys.readouterr().out
+    toml.write_text(base.replace("[planning]", '[planning]\nterrain = { kind = "heightmap", file = "gone.csv", cell = 0.1 }'))
+    assert main(["info", str(toml)]) == 2
+    assert "gone.csv: no such file" in capsys.readouterr().err
     toml.write_text(base.replace("[planning]", '[planning]\nterrain = { kind = "slope" }'))
     with pytest.raises(TerrainError, match="planning.terrain: terrain slope: needs angle"):
         terrain_of(load_character(toml), None)
@@ -309,6 +324,68 @@ def test_mujoco_ground_is_the_planner_surface(spec, tmp_path):
             dist = mujoco.mj_ray(m, d, np.array([x, y, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
             err.append(abs(5.0 - dist - float(T.heights_np(x, y))))
     assert max(err) < 1e-3           # the slope's rounded foot: tan(a) x 5 mm x log 2 = 0.6 mm
+
+
+@pytest.mark.mujoco
+@pytest.mark.parametrize("spec", ["stairs:0.05,0.25,120,3", "slope:5,150", "stairs:0.05,0.25,-300,3"])
+def test_mujoco_has_ground_under_the_start_wherever_the_terrain_begins(spec):
+    """Stairs or a slope that begin far ahead (or far behind) still leave MuJoCo ground under the start
+    and a plan's first metres, at the planner's height."""
+    mujoco = pytest.importorskip("mujoco")
+    from sim_playback.terrain_geoms import add_ground
+
+    T = parse_terrain(spec)
+    s = mujoco.MjSpec()
+    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
+    m = s.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for x in (-1.0, 0.0, 2.0):
+        gid = np.array([-1], dtype=np.int32)
+        top = float(T.heights_np(x, 0.013))
+        dist = mujoco.mj_ray(m, d, np.array([x, 0.013, top + 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
+        assert dist >= 0 and abs(top + 5.0 - dist - top) < 1e-3, (spec, x)
+
+
+@pytest.mark.mujoco
+def test_a_height_field_follows_the_planners_spline_over_a_cliff(tmp_path):
+    """A 0.3 m cliff from one cell to the next: the planner's spline rings (3 cm dip before it, 3 cm
+    overshoot on top); MuJoCo's field samples that spline, so it rings alike (within 1 cm a cell either
+    side of the step, 2 mm elsewhere), where the grid's own heights were 3 cm off."""
+    mujoco = pytest.importorskip("mujoco")
+    from sim_playback.terrain_geoms import add_ground
+
+    H = np.zeros((10, 30))
+    H[:, 15:] = 0.3
+    np.savetxt(tmp_path / "cliff.csv", H, delimiter=",")
+    T = parse_terrain(f"heightmap:{tmp_path / 'cliff.csv'},0.05")
+    xs, _ = T.grid_axes()
+    dip = float(T.heights_np(np.linspace(xs[10], xs[14], 200), 0.0).min())
+    assert dip < -0.02                      # the spline rings: what the planner stands on
+    s = mujoco.MjSpec()
+    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
+    m = s.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    face = (xs[13], xs[16])                 # a cell either side of the step
+    for x in np.linspace(xs[1], xs[-2], 157):
+        gid = np.array([-1], dtype=np.int32)
+        dist = mujoco.mj_ray(m, d, np.array([x, 0.0131, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
+        err = abs(5.0 - dist - float(T.heights_np(x, 0.0131)))
+        assert err < (0.01 if face[0] <= x <= face[1] else 2e-3), x
+
+
+def test_a_reach_off_its_height_map_or_from_a_stair_edge_is_refused(plan_cli_error, tmp_path):
+    """The planner holds a map's border height outside it where MuJoCo has no ground: a reach whose
+    feet start (or end) off the map is refused naming its extent; so is a start on a stair's edge."""
+    np.savetxt(tmp_path / "small.csv", np.zeros((8, 8)), delimiter=",")
+    line, err = plan_cli_error("--terrain", f"heightmap:{tmp_path / 'small.csv'},0.05", "--distance", "0.5", "--quiet")
+    assert "covers x -0.500 to -0.150 m" in line and "off the map" in line, err
+    np.savetxt(tmp_path / "short.csv", np.zeros((8, 14)), delimiter=",")
+    line, err = plan_cli_error("--terrain", f"heightmap:{tmp_path / 'short.csv'},0.05", "--distance", "0.5", "--quiet")
+    assert "at the end" in line, err
+    line, err = plan_cli_error("--terrain", "stairs:0.08,0.25,0.0,3", "--distance", "0.5", "--quiet")
+    assert "rounded edge of stair 1" in line and "x0" in line, err
 
 
 @pytest.mark.mujoco

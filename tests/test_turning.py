@@ -73,10 +73,51 @@ def test_heading_and_goal_fix_the_final_pose():
     (["--plane", "3d", "--to", "1,2", "--distance", "3"], "give one goal"),
     (["--plane", "3d", "--turn-rate", "20"], "--turn-rate 20.0: is for a --cycle"),
     (["--plane", "3d", "--cycle", "--heading", "90"], "is for a reach task"),
+    (["--plane", "3d", "--to", "0,0"], "--to 0,0: the goal is the start point"),
+    (["--plane", "3d", "--cycle", "--turn-rate", "1e6"], "within +-360 degrees per second"),
 ])
 def test_bad_turning_options_are_one_line(argv, words, plan_cli_error):
     line, err = plan_cli_error(*argv)
     assert words in line, err
+
+
+def test_a_heading_is_the_shorter_turn_and_a_goal_may_lie_behind():
+    """--heading 270 is a final yaw of -90 degrees (not three quarters of a turn), 720 is 0; --to takes a
+    point behind the start (a value starting with '-', which argparse would take for an option)."""
+    from gaitforge.cli import _glued, build_parser
+    from gaitforge.cmd_plan import settings_from_args
+    from urdf_io import load_character
+
+    ap = build_parser()
+    m = load_character("finger_runner")
+
+    def settings(*argv):
+        return settings_from_args(m, ap.parse_args(_glued(["plan", "x", "--plane", "3d", *argv])))
+
+    assert settings("--heading", "270").heading == pytest.approx(math.radians(-90))
+    assert settings("--heading", "720").heading == pytest.approx(0.0)
+    assert settings("--heading", "180").heading == pytest.approx(math.pi)
+    assert settings("--heading", "-45").heading == pytest.approx(math.radians(-45))
+    assert settings("--to", "-0.5,0.25").goal == (-0.5, 0.25)
+    assert _glued(["plan", "x", "--to", "-0.5,0", "--heading", "-30"]) == ["plan", "x", "--to=-0.5,0", "--heading", "-30"]
+
+
+def test_a_goal_replay_is_measured_along_the_planned_travel():
+    """verify's distance for a plan that moves sideways: progress along the planned direction in the
+    plane, so a replay that walks straight ahead instead does not pass; x alone otherwise."""
+    from types import SimpleNamespace
+
+    from sim_playback.replay import _distances
+
+    side = SimpleNamespace(mode="3d", base_pos=np.array([[0.0, 0.0, 0.3], [0.05, 0.4, 0.3]]))
+    d = _distances(side, np.array([[0.0, 0.0, 0.3], [0.7, 0.0, 0.3]]))       # walked ahead, not sideways
+    assert d["planned_distance"] == pytest.approx(math.hypot(0.05, 0.4))
+    assert d["distance"] / d["planned_distance"] < 0.3
+    d = _distances(side, np.array([[0.0, 0.0, 0.3], [0.05, 0.39, 0.3]]))
+    assert d["distance"] / d["planned_distance"] == pytest.approx(0.976, abs=0.01)
+    ahead = SimpleNamespace(mode="3d", base_pos=np.array([[0.0, 0.0, 0.3], [1.0, 0.01, 0.3]]))
+    assert _distances(ahead, np.array([[0.0, 0.0, 0.3], [0.9, 0.2, 0.3]])) == {"planned_distance": 1.0,
+                                                                              "distance": pytest.approx(0.9)}
 
 
 def test_settings_refuse_turns_outside_3d():
