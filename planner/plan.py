@@ -96,9 +96,11 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             f"and {s.nodes} nodes of at most {s.hm * s.h_max:g} s give {T_max:.2f} s: use --nodes "
             f"{nodes_for_duration(s, T_min)} or more, or a higher --max-froude")
     if s.task == "reach":
-        v_needed = s.distance / T_max
+        v_needed = reach_length(s) / T_max
         if v_needed > 50.0:
-            raise ImpossibleTaskError(f"--distance {s.distance} m in at most {T_max:.2f} s needs {v_needed:.0f} m/s")
+            what = (f"--to {s.goal[0]:g},{s.goal[1]:g} ({reach_length(s):g} m away)" if s.goal is not None
+                    else f"--distance {s.distance} m")
+            raise ImpossibleTaskError(f"{what} in at most {T_max:.2f} s needs {v_needed:.0f} m/s")
         # friction bound: the ground can accelerate the centre of mass by at most mu g
         if s.distance > 0.5 * s.mu * 9.81 * T_max**2 * 1.0 + 1e-9:
             raise ImpossibleTaskError(f"--distance {s.distance} m is beyond what friction mu={s.mu} allows in "
