@@ -90,7 +90,7 @@ def _glued(argv: list[str]) -> list[str]:
     out, i = [], 0
     while i < len(argv):
         a = argv[i]
-        if a in GLUED and i + 1 < len(argv) and argv[i + 1].startswith("-") and argv[i + 1][1:2] in "0123456789.":
+        if a in GLUED and i + 1 < len(argv) and argv[i + 1][:1] == "-" and argv[i + 1][1:2] != "" and argv[i + 1][1] in "0123456789.":
             out.append(f"{a}={argv[i + 1]}")
             i += 2
             continue

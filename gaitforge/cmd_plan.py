@@ -167,7 +167,7 @@ def settings_from_args(m, args) -> PlanSettings:
     heading = getattr(args, "heading", None)
     if heading is not None and math.isfinite(heading):
         wrapped = -((-heading + 180.0) % 360.0 - 180.0)      # a final yaw is an angle: (-180, 180]
-        if wrapped != heading and not getattr(args, "quiet", False):
+        if wrapped != heading and abs(heading) != 180.0 and not getattr(args, "quiet", False):
             print(f"  --heading {heading:g}: a final yaw of {wrapped:g} degrees (the shorter turn)", file=sys.stderr)
         heading = wrapped
     turn = getattr(args, "turn_rate", None)

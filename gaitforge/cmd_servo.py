@@ -205,10 +205,14 @@ def _play(args, smap, sched, stop=None) -> int:
                        realtime=args.realtime, stop=stop)
     print(summary.text())
     if summary.slow_motion:
-        print(f"gaitforge play: the playback ran in slow motion ({summary.achieved_rate_hz:.2f} of "
-              f"{summary.rate_hz:.6g} Hz): exit {exitcodes.HARDWARE_FAULT}", file=sys.stderr)
-        return exitcodes.HARDWARE_FAULT
+        return _slow_motion(summary)
     return exitcodes.OK
+
+
+def _slow_motion(summary) -> int:
+    print(f"gaitforge play: the playback ran in slow motion (at {summary.pace:.0%} of the schedule's pace): exit "
+          f"{exitcodes.HARDWARE_FAULT}", file=sys.stderr)
+    return exitcodes.HARDWARE_FAULT
 
 
 def _play_sim(args, smap, sched, stop=None) -> int:
@@ -273,6 +277,8 @@ def _play_sim(args, smap, sched, stop=None) -> int:
         print(f"gaitforge play: the simulated robot fell ({sim.fell_reason}): exit {exitcodes.VERIFY_FAILED}, as a "
               "failed verify", file=sys.stderr)
         return exitcodes.VERIFY_FAILED
+    if summary.slow_motion:     # the simulated robot runs on the bus's clock: it walked a slowed gait too
+        return _slow_motion(summary)
     return exitcodes.OK
 
 

@@ -44,6 +44,7 @@ SYNC_OVERHEAD = 14             # bytes of a sync instruction besides its per-ser
 TORQUE_CHECK_S = 0.25          # s: during play each servo's Torque Enable is read back about this often
 TIMING_SAMPLES = 7             # check_timing: feedback reads timed before torque (their median counts)
 TIMING_SHARE = 0.9             # ... the bus may take at most this share of a period per tick on average
+SUGGEST_SHARE = 0.75           # ... and a refusal names a rate that keeps it within this share (room to spare)
 
 
 def _read_bytes(n: int) -> int:
@@ -348,7 +349,7 @@ class BusTiming:
     """Measured bus time (s): ``read_s`` the median SYNC READ of the largest feedback group, of which
     ``wait_s`` is beyond its bytes' wire time (latency: the adapter's timer, the servos' Return Delay
     Time, the host); ``check_s`` the median READ of one Torque Enable; ``write_s`` a frame's sync write
-    on the wire (it has no reply)."""
+    on the wire (it has no reply). ``every_tick_all``: each tick reads every servo (a host feedback law)."""
 
     read_s: float
     wait_s: float
@@ -357,30 +358,36 @@ class BusTiming:
     n_servos: int
     baudrate: int
     feedback_hz: float
+    every_tick_all: bool = False
 
     def mean_tick_s(self, rate_hz: float) -> float:
-        """Bus time per tick at ``rate_hz`` (feedback at ``min(feedback_hz, rate_hz)``, read in groups as
-        :func:`plan_playback` splits them): the write, a group's read, and the read-back's share."""
-        every = max(1, int(round(rate_hz / min(self.feedback_hz, rate_hz))))
-        group = -(-self.n_servos // every)
-        read = self.wait_s + _read_bytes(group) * 10.0 / self.baudrate
+        """Mean bus time per tick at ``rate_hz``: the write, the feedback reads averaged over the ticks
+        (feedback at ``min(feedback_hz, rate_hz)``, in the groups :func:`plan_playback` makes, a tick
+        whose group is empty reading nothing) and the Torque Enable read-back's share."""
+        every = 1 if self.every_tick_all else max(1, int(round(rate_hz / min(self.feedback_hz, rate_hz))))
+        groups = [len(range(g, self.n_servos, every)) for g in range(every)]
+        read = sum(self.wait_s + _read_bytes(n) * 10.0 / self.baudrate for n in groups if n) / every
         return self.write_s + read + self.check_s / check_stride(rate_hz, self.n_servos)
 
-    def fits(self, rate_hz: float) -> bool:
-        return self.mean_tick_s(rate_hz) <= TIMING_SHARE / rate_hz
+    def fits(self, rate_hz: float, share: float | None = None) -> bool:
+        return self.mean_tick_s(rate_hz) <= (TIMING_SHARE if share is None else share) / rate_hz
 
-    def max_rate_hz(self, below: float) -> int:
-        """The highest whole rate up to ``below`` Hz this bus keeps (0: none)."""
-        return next((r for r in range(int(below), 0, -1) if self.fits(r)), 0)
+    def max_rate_hz(self, below: float, share: float | None = None) -> int:
+        """The highest whole rate up to ``below`` Hz this bus keeps within ``share`` of each period
+        (default :data:`TIMING_SHARE`; 0: none)."""
+        return next((r for r in range(int(below), 0, -1) if self.fits(r, share)), 0)
 
 
-def check_timing(bus, plan: PlaybackPlan, feedback_hz: float, samples: int = TIMING_SAMPLES) -> BusTiming:
+def check_timing(bus, plan: PlaybackPlan, smap: ServoMap, *, every_tick_all: bool = False,
+                 samples: int = TIMING_SAMPLES) -> BusTiming:
     """Time real feedback reads before torque is on (harmless: reads only) and refuse a bus that cannot
-    keep the schedule's rate: each tick writes every servo and reads one feedback group, so ticks slower
-    than the period would play the gait in slow motion, a different gait. ``feedback_hz``: the servo
-    map's. Raises PreflightError naming the measured and the needed time and the highest rate that fits."""
+    keep the schedule's rate: each tick writes every servo and reads one feedback group (every servo
+    with ``every_tick_all``, a host law), so ticks slower than the period would play the gait in slow
+    motion, a different gait. Raises PreflightError naming the measured and the needed time and a rate
+    that fits with room to spare (:data:`SUGGEST_SHARE` of each period: the measurement varies)."""
     every = plan.budget.feedback_every
-    group = max((plan.feedback_group(k) for k in range(every)), key=len)
+    group = (tuple(range(len(plan.servos))) if every_tick_all
+             else max((plan.feedback_group(k) for k in range(every)), key=len))
     ids = tuple(plan.servos[i].id for i in group)
     reads, checks = [], []
     for _ in range(max(1, samples)):
@@ -392,22 +399,25 @@ def check_timing(bus, plan: PlaybackPlan, feedback_hz: float, samples: int = TIM
         bus.read(plan.servos[0].id, 64, 1)
         checks.append(time.monotonic() - t)
     read = statistics.median(reads)
-    timing = BusTiming(read_s=read, wait_s=max(0.0, read - plan.budget.read_s), check_s=statistics.median(checks),
+    wire = _read_bytes(len(ids)) * 10.0 / plan.budget.baudrate
+    timing = BusTiming(read_s=read, wait_s=max(0.0, read - wire), check_s=statistics.median(checks),
                        write_s=plan.budget.write_s, n_servos=len(plan.servos), baudrate=plan.budget.baudrate,
-                       feedback_hz=feedback_hz)
+                       feedback_hz=smap.feedback_hz, every_tick_all=every_tick_all)
     rate = plan.schedule.rate_hz
     if not timing.fits(rate):
         cause = (f"; {timing.wait_s * 1e3:.1f} ms of each read is waiting, not bytes: most often a USB adapter's "
                  "latency timer (set it to 1 ms) or the servos' Return Delay Time" if timing.wait_s > 1e-3 else "")
-        top = timing.max_rate_hz(rate)
+        top = timing.max_rate_hz(rate, SUGGEST_SHARE)
         if not top:
             lower = "no rate of 1 Hz or more fits"
         else:
-            lower = (f"make the schedule at {top} Hz or less (gaitforge schedule --rate {top})"
-                     + (f" with feedback_hz = {top} or less in the servo map" if top < feedback_hz else ""))
+            keys = ([f"rate_hz = {top}"] if smap.rate_hz is not None else []) + (
+                [f"feedback_hz = {top} or less"] if top < smap.feedback_hz else [])
+            lower = (f"make the schedule at {top} Hz (gaitforge schedule --rate {top})"
+                     + (f" with {' and '.join(keys)} in {smap.source}" if keys else ""))
         raise PreflightError(
             f"timing: a feedback read of {len(ids)} servo{'s' if len(ids) != 1 else ''} took {read * 1e3:.1f} ms on "
-            f"{bus.port_name} (median of {len(reads)}; {plan.budget.read_s * 1e3:.2f} ms of it on the wire at "
+            f"{bus.port_name} (median of {len(reads)}; {wire * 1e3:.2f} ms of it on the wire at "
             f"{plan.budget.baudrate} baud){cause}: a tick needs {timing.mean_tick_s(rate) * 1e3:.1f} ms of bus time "
             f"on average, over {TIMING_SHARE:.0%} of the {1e3 / rate:.1f} ms period at {rate:.6g} Hz, so the servos "
             f"would play the gait in slow motion; {lower}, or make the bus faster; before torque was enabled")

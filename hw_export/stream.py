@@ -88,15 +88,17 @@ class PlaySummary:
     fault: str | None = None
     realtime: bool = False
     preflight_tick_ms: float | None = None   # the bus time per tick pre-flight measured (mean, ms)
+    pace: float = 1.0                        # schedule time per wall-clock time, fitted over the frames sent
 
     def to_dict(self) -> dict:
         return asdict(self) | {"behind_schedule": self.behind_schedule, "slow_motion": self.slow_motion}
 
     @property
     def slow_motion(self) -> bool:
-        """The motion as a whole ran slow: the frames went out at under :data:`SLOW_MOTION_SHARE` of the
-        schedule's rate (a late frame or two, caught up, is not slow motion; ``behind_schedule`` is)."""
-        return bool(self.frames_sent > 1 and self.achieved_rate_hz < SLOW_MOTION_SHARE * self.rate_hz)
+        """The motion as a whole ran slow: its pace (the slope of the frames' scheduled times against
+        their send times, fitted over all of them) under :data:`SLOW_MOTION_SHARE`. A late frame or two,
+        caught up, is not slow motion (``behind_schedule`` is), even the last one."""
+        return bool(self.frames_sent > 2 and self.pace < SLOW_MOTION_SHARE)
 
     @property
     def behind_schedule(self) -> bool:
@@ -123,8 +125,9 @@ class PlaySummary:
                      + ("; streamed under SCHED_FIFO" if self.realtime else "")
                      + (f"; log: {self.log_path}" if self.log_path else ""))
         if self.slow_motion:
-            lines.append(f"FAILED: the servos played the gait in slow motion ({self.achieved_rate_hz:.2f} of "
-                         f"{self.rate_hz:.6g} Hz, under {SLOW_MOTION_SHARE:.0%}), a different gait from the plan's; "
+            lines.append(f"FAILED: the servos played the gait in slow motion (at {self.pace:.0%} of the schedule's "
+                         f"pace, under {SLOW_MOTION_SHARE:.0%}; {self.achieved_rate_hz:.2f} of {self.rate_hz:.6g} Hz), "
+                         "a different gait from the plan's; "
                          "check the bus load (dry run), the baud rate and the adapter's latency timer, or play a "
                          "schedule at a lower rate (gaitforge schedule --rate)")
         elif self.behind_schedule:
@@ -381,7 +384,7 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         try:
             check_bus(bus, plan, ramp_s=ramp_s)
             _check_stop(stop)
-            state["timing"] = check_timing(bus, plan, smap.feedback_hz)
+            state["timing"] = check_timing(bus, plan, smap, every_tick_all=law is not None)
         except HardwareFault as e:
             raise PreflightError(f"pre-flight: {e}{_remedy(e)}", joint=e.joint, servo_id=e.servo_id) from None
         _check_stop(stop)
@@ -749,6 +752,12 @@ def _summary(plan: PlaybackPlan, smap: ServoMap, rec: _Record, retries: int, log
     work = (rec.t_done[:n] - sent) * 1e3
     work = work[np.isfinite(work)]
     achieved = (n - 1) / (sent[-1] - sent[0]) if n > 1 and sent[-1] > sent[0] else 0.0
+    # the pace: scheduled time over wall time, least squares over every frame sent (one stall, caught
+    # up or at the very end, moves it little; a bus that stays slow moves all of it)
+    pace = 1.0
+    if n > 2:
+        slope = np.polyfit(sched.t[:n] - sched.t[0], sent - sent[0], 1)[0]
+        pace = float(1.0 / slope) if slope > 0 else 0.0
     joints = [s.joint for s in plan.servos]
     return PlaySummary(
         frames=sched.n_frames, frames_sent=n, ramp_frames=rec.ramp_frames, rate_hz=sched.rate_hz,
@@ -759,4 +768,4 @@ def _summary(plan: PlaybackPlan, smap: ServoMap, rec: _Record, retries: int, log
         feedback_reads=rec.feedback_reads, retries=retries,
         tracking_rms_rad={j: float(math.sqrt(rec.err_sq[i] / max(rec.n_err[i], 1))) for i, j in enumerate(joints)},
         tracking_max_rad={j: float(rec.err_max[i]) for i, j in enumerate(joints)},
-        wire_ms_per_tick=plan.budget.mean_tick_s * 1e3, at_end=smap.at_end, log_path=str(log_path))
+        wire_ms_per_tick=plan.budget.mean_tick_s * 1e3, at_end=smap.at_end, log_path=str(log_path), pace=pace)

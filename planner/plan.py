@@ -103,13 +103,16 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             raise ImpossibleTaskError(f"{what} in at most {T_max:.2f} s needs {v_needed:.0f} m/s")
         # friction bound: the ground can accelerate the centre of mass by at most mu g
         if s.distance > 0.5 * s.mu * 9.81 * T_max**2 * 1.0 + 1e-9:
-            raise ImpossibleTaskError(f"--distance {s.distance} m is beyond what friction mu={s.mu} allows in "
+            what = (f"--to {s.goal[0]:g},{s.goal[1]:g} ({s.distance:g} m away)" if s.goal is not None
+                    else f"--distance {s.distance} m")
+            raise ImpossibleTaskError(f"{what} is beyond what friction mu={s.mu} allows in "
                                       f"{T_max:.2f} s ({0.5 * s.mu * 9.81 * T_max**2:.2f} m)")
 
 
 def _check_ground_under(s: PlanSettings, P0: np.ndarray) -> None:
     """Refuse a reach whose feet (``P0``: (3, nc) at the start pose) start or end off a height map (the
-    planner holds the border height outside it, MuJoCo has no ground there: the replay falls into a pit),
+    planner holds the border height outside it, MuJoCo has no ground there: the replay falls into a pit;
+    the end is the start's footprint moved by the goal, not turned by a heading),
     or start on a stair's rounded edge (no replay stands there)."""
     t = s.terrain
     if t.kind == "heightmap":
@@ -121,7 +124,7 @@ def _check_ground_under(s: PlanSettings, P0: np.ndarray) -> None:
                     f"the height map {t.source or ''} covers x {xs[0]:.3f} to {xs[-1]:.3f} m and y {ys[0]:.3f} to "
                     f"{ys[-1]:.3f} m, but at the {when} the feet are at x {x.min():.3f} to {x.max():.3f} m, y "
                     f"{y.min():.3f} to {y.max():.3f} m: off the map, where the replay has no ground; move the map "
-                    "(its x0 and y0), give a larger one, or plan a shorter distance")
+                    "(its x0 and y0), give a larger one" + (", or plan a shorter distance" if when == "end" else ""))
     elif t.kind == "stairs":
         edges = t.x0 + t.run * np.arange(t.steps)
         gap = np.abs(P0[0][:, None] - edges[None, :])

@@ -173,7 +173,10 @@ def test_falling_behind_is_flagged():
     base.update(frames=100, frames_sent=100, ramp_frames=0, feedback_reads=0, retries=0, rate_hz=100.0)
     on_time = PlaySummary(**(base | {"achieved_rate_hz": 100.0, "lateness_max_ms": 3.0}))
     late = PlaySummary(**(base | {"achieved_rate_hz": 99.0, "lateness_max_ms": 25.0}))      # a hiccup, caught up
-    slow = PlaySummary(**(base | {"achieved_rate_hz": 50.4, "lateness_max_ms": 1595.0}))
+    slow = PlaySummary(**(base | {"achieved_rate_hz": 50.4, "lateness_max_ms": 1595.0, "pace": 0.504}))
+    # a stall right before the last frame: the rate from first to last frame drops, the pace does not
+    last = PlaySummary(**(base | {"achieved_rate_hz": 93.5, "lateness_max_ms": 35.0, "pace": 0.995}))
+    assert not last.slow_motion and "FAILED" not in last.text()
     assert not on_time.behind_schedule and "WARNING" not in on_time.text() and not on_time.slow_motion
     assert late.behind_schedule and "fell behind" in late.text() and late.to_dict()["behind_schedule"]
     assert not late.slow_motion and "FAILED" not in late.text()
@@ -369,10 +372,11 @@ def test_a_bus_too_slow_for_the_rate_is_refused_before_torque_and_plays_at_the_r
         msg = str(e.value)
         assert "latency timer" in msg and "before torque was enabled" in msg, msg
         assert not any(mb.torque_enabled(i) for i in mb.ids) and mb.goal_writes() == []
-        rate = int(re.search(r"at (\d+) Hz or less", msg).group(1))
+        rate = int(re.search(r"make the schedule at (\d+) Hz", msg).group(1))
         assert 10 <= rate < 80, msg
-        assert f"feedback_hz = {rate} or less" in msg           # the map's 50 Hz feedback would exceed the rate
-        smap = servo_map(j, feedback_hz=rate)
+        if rate < smap.feedback_hz:                               # the map's feedback would exceed the rate
+            assert f"feedback_hz = {rate} or less" in msg
+        smap = servo_map(j, feedback_hz=min(rate, smap.feedback_hz))
         summary = play(sine_schedule(j, rate=rate, duration=1.0), smap, port=mb.path, log_path=tmp_path / "b.csv")
     assert not (tmp_path / "a.csv").exists()
     assert summary.completed and not summary.slow_motion, summary.text()
@@ -397,3 +401,35 @@ def test_a_bus_that_slows_down_mid_run_is_a_failed_playback(fast_sdk, tmp_path):
     assert summary.completed and summary.slow_motion and summary.achieved_rate_hz < 80
     assert "FAILED" in summary.text() and "slow motion" in summary.text()
     assert json.loads((tmp_path / "l.summary.json").read_text())["slow_motion"] is True
+
+
+@pytest.mark.timeout(60)
+def test_one_stall_before_the_last_frame_is_not_slow_motion(fast_sdk, tmp_path):
+    """40 frames at 100 Hz with a 35 ms stall just before the last: the first-to-last rate drops under
+    95%, but the pace fitted over every frame does not, so the run is late, not slow motion."""
+    j = J12[:4]
+    smap = servo_map(j)
+    sched = sine_schedule(j, rate=100, duration=0.39)
+
+    def stall(k, bus):
+        if k == sched.n_frames - 3:
+            time.sleep(0.035)
+
+    with MockBus.from_servo_map(smap) as mb:
+        summary = play(sched, smap, port=mb.path, log_path=tmp_path / "l.csv", on_tick=stall)
+    assert summary.behind_schedule and not summary.slow_motion, summary.text()
+    assert summary.pace > 0.95 and summary.achieved_rate_hz < 97
+
+
+def test_bus_timing_charges_reads_only_to_the_ticks_that_read():
+    """4 servos at 500 Hz with feedback at 50 Hz: 6 ticks in 10 read nothing, so 1 ms of latency per
+    read fits; a host law reading every servo every tick does not."""
+    from hw_export.preflight import BusTiming
+
+    t = BusTiming(read_s=1.2e-3, wait_s=1e-3, check_s=1.2e-3, write_s=5e-4, n_servos=4, baudrate=1_000_000,
+                  feedback_hz=50.0)
+    assert t.mean_tick_s(500) < 1.1e-3 and t.fits(500)
+    law = BusTiming(read_s=1.2e-3, wait_s=1e-3, check_s=1.2e-3, write_s=5e-4, n_servos=4, baudrate=1_000_000,
+                    feedback_hz=50.0, every_tick_all=True)
+    assert not law.fits(500) and 0 < law.max_rate_hz(500) < 500
+    assert t.max_rate_hz(100, share=0.75) <= t.max_rate_hz(100)
