@@ -299,6 +299,23 @@ def test_plot_and_animation_draw_the_terrain(stairs_plan, tmp_path):
 
 # ---- the same ground in MuJoCo ------------------------------------------------------------------------
 
+def _mujoco_ground(T):
+    """(x, y) -> the height MuJoCo's ground of ``T`` has there (a ray from 5 m above it), contact radius 0."""
+    mujoco = pytest.importorskip("mujoco")
+    from sim_playback.terrain_geoms import add_ground
+
+    s = mujoco.MjSpec()
+    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
+    m = s.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+
+    def height(x, y, top=0.0):
+        gid = np.array([-1], dtype=np.int32)
+        dist = mujoco.mj_ray(m, d, np.array([x, y, top + 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
+        return top + 5.0 - dist if dist >= 0 else float("nan")
+    return height
+
 @pytest.mark.mujoco
 @pytest.mark.parametrize("spec", ["slope:10,0.3", "slope:-8", "stairs:0.1,0.3,1.0,3", "stairs:-0.05,0.3,0.5,2", "map"])
 def test_mujoco_ground_is_the_planner_surface(spec, tmp_path):
@@ -310,19 +327,13 @@ def test_mujoco_ground_is_the_planner_surface(spec, tmp_path):
         np.savetxt(tmp_path / "m.csv", 0.03 * X + 0.02 * Y, delimiter=",")
         spec = f"heightmap:{tmp_path / 'm.csv'},0.1"
     T = parse_terrain(spec)
-    s = mujoco.MjSpec()
-    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
-    m = s.compile()
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
+    ground = _mujoco_ground(T)
     err = []
     for x in np.linspace(-0.4, 2.3, 41):
         if T.kind == "stairs" and min(abs(x - T.x0 - i * T.run) for i in range(T.steps)) < 0.03:
             continue                     # the planner rounds stair edges over a few mm
         for y in (-0.3, 0.0, 0.25):
-            gid = np.array([-1], dtype=np.int32)
-            dist = mujoco.mj_ray(m, d, np.array([x, y, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
-            err.append(abs(5.0 - dist - float(T.heights_np(x, y))))
+            err.append(abs(ground(x, y) - float(T.heights_np(x, y))))
     assert max(err) < 1e-3           # the slope's rounded foot: tan(a) x 5 mm x log 2 = 0.6 mm
 
 
@@ -331,20 +342,11 @@ def test_mujoco_ground_is_the_planner_surface(spec, tmp_path):
 def test_mujoco_has_ground_under_the_start_wherever_the_terrain_begins(spec):
     """Stairs or a slope that begin far ahead (or far behind) still leave MuJoCo ground under the start
     and a plan's first metres, at the planner's height."""
-    mujoco = pytest.importorskip("mujoco")
-    from sim_playback.terrain_geoms import add_ground
-
     T = parse_terrain(spec)
-    s = mujoco.MjSpec()
-    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
-    m = s.compile()
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
+    ground = _mujoco_ground(T)
     for x in (-1.0, 0.0, 2.0):
-        gid = np.array([-1], dtype=np.int32)
         top = float(T.heights_np(x, 0.013))
-        dist = mujoco.mj_ray(m, d, np.array([x, 0.013, top + 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
-        assert dist >= 0 and abs(top + 5.0 - dist - top) < 1e-3, (spec, x)
+        assert abs(ground(x, 0.013, top) - top) < 1e-3, (spec, x)      # nan (no ground) fails too
 
 
 @pytest.mark.mujoco
@@ -352,9 +354,6 @@ def test_a_height_field_follows_the_planners_spline_over_a_cliff(tmp_path):
     """A 0.3 m cliff from one cell to the next: the planner's spline rings (3 cm dip before it, 3 cm
     overshoot on top); MuJoCo's field samples that spline, so it rings alike (within 1 cm a cell either
     side of the step, 2 mm elsewhere), where the grid's own heights were 3 cm off."""
-    mujoco = pytest.importorskip("mujoco")
-    from sim_playback.terrain_geoms import add_ground
-
     H = np.zeros((10, 30))
     H[:, 15:] = 0.3
     np.savetxt(tmp_path / "cliff.csv", H, delimiter=",")
@@ -362,16 +361,10 @@ def test_a_height_field_follows_the_planners_spline_over_a_cliff(tmp_path):
     xs, _ = T.grid_axes()
     dip = float(T.heights_np(np.linspace(xs[10], xs[14], 200), 0.0).min())
     assert dip < -0.02                      # the spline rings: what the planner stands on
-    s = mujoco.MjSpec()
-    add_ground(s, mujoco, T, 0.0, [1, 0.005, 0.0001], [0.02, 1])
-    m = s.compile()
-    d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)
+    ground = _mujoco_ground(T)
     face = (xs[13], xs[16])                 # a cell either side of the step
     for x in np.linspace(xs[1], xs[-2], 157):
-        gid = np.array([-1], dtype=np.int32)
-        dist = mujoco.mj_ray(m, d, np.array([x, 0.0131, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, gid)
-        err = abs(5.0 - dist - float(T.heights_np(x, 0.0131)))
+        err = abs(ground(x, 0.0131) - float(T.heights_np(x, 0.0131)))   # off the field's grid lines
         assert err < (0.01 if face[0] <= x <= face[1] else 2e-3), x
 
 
