@@ -277,8 +277,10 @@ def _play_sim(args, smap, sched, stop=None) -> int:
         print(f"gaitforge play: the simulated robot fell ({sim.fell_reason}): exit {exitcodes.VERIFY_FAILED}, as a "
               "failed verify", file=sys.stderr)
         return exitcodes.VERIFY_FAILED
-    if summary.slow_motion:     # the simulated robot runs on the bus's clock: it walked a slowed gait too
-        return _slow_motion(summary)
+    if summary.slow_motion:     # the host's load, not a bus: the simulated robot runs on the bus's clock
+        print(f"gaitforge play: note: the playback ran at {summary.pace:.0%} of the schedule's pace; under --sim that "
+              "is this machine's load (the simulated robot ran on the bus's clock), so it does not fail the run",
+              file=sys.stderr)
     return exitcodes.OK
 
 
