@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from gaitforge import exitcodes
@@ -82,20 +83,18 @@ def _exit_now(code: int) -> None:
 
 
 GLUED = ("--to",)   # options whose value may start with '-' (a point behind the start: --to -0.5,0)
+_NEGATIVE = re.compile(r"-[0-9.]")
 
 
 def _glued(argv: list[str]) -> list[str]:
     """``--to -0.5,0`` as ``--to=-0.5,0``: argparse takes a value starting with '-' for an option unless
     it reads as one negative number, which a point is not."""
-    out, i = [], 0
-    while i < len(argv):
-        a = argv[i]
-        if a in GLUED and i + 1 < len(argv) and argv[i + 1][:1] == "-" and argv[i + 1][1:2] != "" and argv[i + 1][1] in "0123456789.":
-            out.append(f"{a}={argv[i + 1]}")
-            i += 2
-            continue
-        out.append(a)
-        i += 1
+    out: list[str] = []
+    for a in argv:
+        if out and out[-1] in GLUED and _NEGATIVE.match(a):
+            out[-1] = f"{out[-1]}={a}"
+        else:
+            out.append(a)
     return out
 
 
@@ -103,7 +102,8 @@ def _main(argv: list[str] | None) -> int:
     try:
         mods = _load_modules()          # the heavy imports (CasADi, MuJoCo): Ctrl-C here is an interrupt too,
         parser = build_parser(mods)     # and while the arguments are parsed (a cold start's 0.3 s SIGTERM
-        args = parser.parse_args(_glued(sys.argv[1:] if argv is None else list(argv)))  # landed in argparse: a traceback and -2)
+        # landed in argparse: a traceback and -2)
+        args = parser.parse_args(_glued(sys.argv[1:] if argv is None else list(argv)))
         errors: list[tuple[type[BaseException], int]] = []
         for m in mods:
             errors.extend(getattr(m, "ERRORS", []))

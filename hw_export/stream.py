@@ -56,7 +56,7 @@ from planner.schedule import Schedule
 
 RAMP_PEAK = 1.875                  # peak speed of a smoothstep over T is 1.875 x distance / T
 RAMP_SPEED_FRACTION = 0.5          # the ramp is lengthened to stay within this fraction of max speed
-SLOW_MOTION_SHARE = 0.95         # a playback whose frames went out slower than this share of the rate failed
+SLOW_MOTION_SHARE = 0.95         # a playback whose pace fell under this share of the schedule's failed
 _MODE_VALUE = {"position": MODE_POSITION, "current_position": MODE_CURRENT_POSITION, "current": MODE_CURRENT}
 
 
@@ -384,7 +384,8 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         try:
             check_bus(bus, plan, ramp_s=ramp_s)
             _check_stop(stop)
-            state["timing"] = check_timing(bus, plan, smap, every_tick_all=law is not None)
+            timing = check_timing(bus, plan, smap, every_tick_all=law is not None)
+            state["tick_ms"] = timing.mean_tick_s(schedule.rate_hz) * 1e3
         except HardwareFault as e:
             raise PreflightError(f"pre-flight: {e}{_remedy(e)}", joint=e.joint, servo_id=e.servo_id) from None
         _check_stop(stop)
@@ -396,7 +397,7 @@ def play(schedule: Schedule, smap: ServoMap, *, port: str | None = None, log_pat
         try:
             state["law"] = law
             summary = replace(_run(bus, plan, smap, log, ramp_s, spin_s, on_tick, state), realtime=prio.active,
-                              preflight_tick_ms=state["timing"].mean_tick_s(schedule.rate_hz) * 1e3)
+                              preflight_tick_ms=state["tick_ms"])
         finally:
             prio.normal()
         log.path.with_suffix(".summary.json").write_text(json.dumps(summary.to_dict(), indent=2) + "\n")
@@ -455,9 +456,8 @@ def _partial_summary(plan: PlaybackPlan, smap: ServoMap, state: dict, bus: SdkBu
         return
     log.close()
     try:
-        timing = state.get("timing")
         summary = replace(_summary(plan, smap, rec, bus.retries_used, log.path), completed=False, fault=fault,
-                          preflight_tick_ms=timing.mean_tick_s(plan.schedule.rate_hz) * 1e3 if timing is not None else None)
+                          preflight_tick_ms=state.get("tick_ms"))
         log.path.with_suffix(".summary.json").write_text(json.dumps(summary.to_dict(), indent=2) + "\n")
     except (OSError, ValueError, IndexError):
         pass
@@ -598,8 +598,7 @@ def _check_stop(stop: threading.Event | None) -> None:
 
 
 def torque_check_stride(plan: PlaybackPlan) -> int:
-    """Frames between two Torque Enable read-backs during play (one servo each, in turn), so that each
-    servo is read about every :data:`TORQUE_CHECK_S` seconds."""
+    """:func:`hw_export.preflight.check_stride` for this plan's rate and servos."""
     return check_stride(plan.schedule.rate_hz, len(plan.servos))
 
 

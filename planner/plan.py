@@ -74,11 +74,12 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             raise ImpossibleTaskError(f"at the initial pose {what} is {-zb.min():.3f} m below the ground (the base "
                                       "is lowered until the lowest contact touches it): change [initial] joints "
                                       "or add a contact there")
+    P0 = np.array(dyn.contact_pos(nlp.q_init))        # (3, nc) the contacts at the start pose
     if s.terrain.kind in ("heightmap", "stairs"):
-        _check_ground_under(s, np.array(dyn.contact_pos(nlp.q_init)))
+        _check_ground_under(s, P0)
     if s.task == "cycle" and s.terrain.kind == "slope":
         # a cycle repeats only where the ground does: on the incline, clear of the slope's rounded foot
-        xc = np.array(dyn.contact_pos(nlp.q_init))[0]
+        xc = P0[0]
         need = s.terrain.x0 + SLOPE_FOOT_EDGES * s.terrain.edge
         if xc.min() < need:
             fix = math.floor((xc.min() - SLOPE_FOOT_EDGES * s.terrain.edge - 0.1) * 10) / 10
