@@ -76,7 +76,7 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
                                       "or add a contact there")
     P0 = np.array(dyn.contact_pos(nlp.q_init))        # (3, nc) the contacts at the start pose
     if s.terrain.kind in ("heightmap", "stairs"):
-        _check_ground_under(s, P0)
+        _check_ground_under(s, P0, base_position(nlp.q_init, dyn.layout)[:2])
     if s.task == "cycle" and s.terrain.kind == "slope":
         # a cycle repeats only where the ground does: on the incline, clear of the slope's rounded foot
         xc = P0[0]
@@ -110,16 +110,24 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
                                       f"{T_max:.2f} s ({0.5 * s.mu * 9.81 * T_max**2:.2f} m)")
 
 
-def _check_ground_under(s: PlanSettings, P0: np.ndarray) -> None:
-    """Refuse a reach whose feet (``P0``: (3, nc) at the start pose) start or end off a height map (the
-    planner holds the border height outside it, MuJoCo has no ground there: the replay falls into a pit;
-    the end is the start's footprint moved by the goal, not turned by a heading),
-    or start on a stair's rounded edge (no replay stands there)."""
+def _check_ground_under(s: PlanSettings, P0: np.ndarray, base0: np.ndarray) -> None:
+    """Refuse a reach whose feet (``P0``: (3, nc) at the start pose, the base over ``base0``, m) start or
+    end off a height map (the planner holds the border height outside it, MuJoCo has no ground there:
+    the replay falls into a pit; the end is the start's footprint turned about the base by ``--heading``
+    where one is given, and moved to the goal), or start on a stair's rounded edge (no replay stands
+    there)."""
     t = s.terrain
     if t.kind == "heightmap":
         xs, ys = t.grid_axes()
-        dx, dy = s.goal if s.goal is not None else ((s.distance, 0.0) if s.task == "reach" else (0.0, 0.0))
-        for when, x, y in (("start", P0[0], P0[1]), ("end", P0[0] + dx, P0[1] + dy)):
+        if s.goal is not None:
+            end_base = np.asarray(s.goal, dtype=float)
+        else:
+            end_base = base0 + ((s.distance, 0.0) if s.task == "reach" else (0.0, 0.0))
+        yaw = s.heading if (s.task == "reach" and s.heading is not None) else 0.0
+        c, si = math.cos(yaw), math.sin(yaw)
+        rx, ry = P0[0] - base0[0], P0[1] - base0[1]
+        end_x, end_y = end_base[0] + c * rx - si * ry, end_base[1] + si * rx + c * ry
+        for when, x, y in (("start", P0[0], P0[1]), ("end", end_x, end_y)):
             if x.min() < xs[0] or x.max() > xs[-1] or y.min() < ys[0] or y.max() > ys[-1]:
                 raise ImpossibleTaskError(
                     f"the height map {t.source or ''} covers x {xs[0]:.3f} to {xs[-1]:.3f} m and y {ys[0]:.3f} to "

@@ -2,6 +2,7 @@
 and the gait diagram (contact on/off per foot over time: the footfall pattern)."""
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -36,12 +37,23 @@ def _intervals(on: np.ndarray, t: np.ndarray) -> list[tuple[float, float]]:
 
 def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = None) -> Path:
     """Write the figure to ``out`` (.png, .pdf or .svg); returns the path."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     out = Path(out)
     if out.suffix.lower() not in PLOT_FORMATS:
         raise OutputFormatError(f"{out}: unknown figure format {out.suffix or '(none)'!r}; use .png, .pdf or .svg")
+    fig = trajectory_figure(traj, title=title)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.stem + ".part" + out.suffix)
+    fig.savefig(tmp)
+    tmp.replace(out)
+    return out
+
+
+def trajectory_figure(traj: Trajectory, *, title: str | None = None):
+    """The plan's figure (a matplotlib Figure on the Agg canvas): joint angles, torques, normal forces,
+    the gait diagram, and over terrain a side view, in 3d a view from above."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     flat = traj.terrain == FLAT_JSON
     top = traj.mode == "3d"
     fig = Figure(figsize=(11, 8.5 if flat and not top else 11.5), dpi=110, constrained_layout=True)
@@ -54,7 +66,7 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
         axs = np.array([[a00, fig.add_subplot(gs[0, 1], sharex=a00)],
                         [fig.add_subplot(gs[1, 0], sharex=a00), fig.add_subplot(gs[1, 1], sharex=a00)]])
         if not flat:
-            _side_view(fig.add_subplot(gs[2, :] if not top else gs[2, 0]), traj)
+            _side_view(fig.add_subplot(gs[2, :] if not top else gs[2, 0]), traj, wide=not top)
         if top:
             _top_view(fig.add_subplot(gs[2, :] if flat else gs[2, 1]), traj)
     t, tk = traj.t, traj.t[:-1]
@@ -110,15 +122,13 @@ def plot_trajectory(traj: Trajectory, out: str | Path, *, title: str | None = No
     else:
         moved = f"{d[0]:.2f} m"
     fig.suptitle(title or f"{name}: {traj.mode}, {moved} in {t[-1]:.2f} s")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".part" + out.suffix)
-    fig.savefig(tmp)
-    tmp.replace(out)
-    return out
+    return fig
 
 
-def _side_view(ax, traj: Trajectory) -> None:
-    """x-z view: the terrain under y = 0, the base's path and each contact's, loaded steps marked."""
+def _side_view(ax, traj: Trajectory, wide: bool) -> None:
+    """x-z view: the terrain under y = 0, the base's path and each contact's, loaded steps marked. The
+    terrain's description goes in the title, wrapped to the panel (``wide``: the figure's full width),
+    so that a height map's long name cannot push the legend off the figure."""
     T = traj.terrain_model()
     P = traj.contact_pos
     lo = float(min(traj.base_pos[:, 0].min(), P[:, :, 0].min(initial=0.0))) - 0.2
@@ -126,10 +136,11 @@ def _side_view(ax, traj: Trajectory) -> None:
     xs = np.linspace(lo, hi, 800)
     hs = T.heights_np(xs, np.zeros_like(xs))
     ax.fill_between(xs, hs, hs.min() - 0.05, color="0.85")
-    ax.plot(xs, hs, color="0.3", lw=1.2, label=T.describe())
+    ax.plot(xs, hs, color="0.3", lw=1.2, label="terrain")
     for c in range(len(traj.contact_names)):
         ax.plot(P[:, c, 0], P[:, c, 2], color=f"C{c % 10}", lw=0.8, alpha=0.8)
-    _paths(ax, traj, 2, "side view over the terrain (y = 0)", ncol=3)
+    title = textwrap.fill(f"side view (y = 0) over {T.describe()}", 110 if wide else 60)
+    _paths(ax, traj, 2, title, ncol=3 if wide else 2)
 
 
 def _paths(ax, traj: Trajectory, axis: int, title: str, ncol: int) -> None:

@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from planner.errors import TerrainError
+from planner.errors import ImpossibleTaskError, TerrainError
 from planner.terrain import FLAT, Terrain, parse_terrain, split_forces, terrain_from_mapping
 from planner.trajectory import FLAT_JSON, Trajectory
 
@@ -297,6 +297,28 @@ def test_plot_and_animation_draw_the_terrain(stairs_plan, tmp_path):
     assert np.abs(a - b).mean() > 0.1
 
 
+def test_a_long_height_map_name_keeps_every_legend_inside_the_figure(stairs_plan):
+    """A 3d plan over a height map with a long file name: the side view (half the figure's width) names
+    the map in its wrapped title, and no panel's legend or title reaches past the figure's edges."""
+    from sim_playback.plots import trajectory_figure
+
+    traj = Trajectory.load(stairs_plan[1] / "trajectory.npz")
+    hm = Terrain(kind="heightmap", heights=tuple(tuple(0.01 * ((i + j) % 3) for i in range(6)) for j in range(5)),
+                 cell=0.5, x0=-1.0, y0=-1.0,
+                 source="a_height_map_with_a_rather_long_name_as_a_survey_tool_writes_it_2026-12-24.csv")
+    fig = trajectory_figure(replace(traj, terrain=hm.to_json(), mode="3d"))
+    fig.canvas.draw()
+    r = fig.canvas.get_renderer()
+    W, H = fig.bbox.width, fig.bbox.height
+    boxes = [ax.get_legend().get_window_extent(r) for ax in fig.axes if ax.get_legend() is not None]
+    boxes += [ax.title.get_window_extent(r) for ax in fig.axes]
+    assert len(boxes) >= 10
+    for b in boxes:
+        assert b.x0 >= -1 and b.x1 <= W + 1 and b.y0 >= -1 and b.y1 <= H + 1, (b, W, H)
+    side = [ax for ax in fig.axes if ax.get_title().startswith("side view")]
+    assert side and "a_height_map_with" in side[0].get_title().replace("\n", "")
+
+
 # ---- the same ground in MuJoCo ------------------------------------------------------------------------
 
 def _mujoco_ground(T):
@@ -379,6 +401,22 @@ def test_a_reach_off_its_height_map_or_from_a_stair_edge_is_refused(plan_cli_err
     assert "at the end" in line, err
     line, err = plan_cli_error("--terrain", "stairs:0.08,0.25,0.0,3", "--distance", "0.5", "--quiet")
     assert "rounded edge of stair 1" in line and "x0" in line, err
+
+
+def test_a_goal_with_a_heading_checks_the_end_footprint_turned(tmp_path):
+    """A long, narrow body (feet 0.6 m apart in x) reaching a goal on a map 1 m long and 0.4 m wide: facing
+    its start heading the end footprint fits; turned 90 degrees by --heading its feet leave the map."""
+    from planner.plan import _check_ground_under
+    from planner.settings import PlanSettings
+
+    np.savetxt(tmp_path / "long.csv", np.zeros((9, 21)), delimiter=",")    # 1.0 m in x, 0.4 m in y
+    T = parse_terrain(f"heightmap:{tmp_path / 'long.csv'},0.05,1,-0.4,-0.2")
+    P0 = np.array([[-0.3, 0.3], [0.0, 0.0], [0.0, 0.0]])                   # (3, nc) about the base at 0, 0
+    base0 = np.zeros(2)
+    s = PlanSettings(task="reach", mode="3d", terrain=T, goal=(0.2, 0.0), distance=0.2)
+    _check_ground_under(s, P0, base0)                                          # 0.5 m ahead: -0.1..0.5 fits
+    with pytest.raises(ImpossibleTaskError, match="at the end"):
+        _check_ground_under(replace(s, heading=np.pi / 2), P0, base0)      # feet at y -0.3..0.3: off
 
 
 @pytest.mark.mujoco
