@@ -15,6 +15,7 @@ BENCHES = [
     ("servo streaming (issue 5)", ["bench.bench_servo"], ["bench.bench_servo"]),
     ("Table 1 of the method (issue 7)", ["bench.table1"], ["bench.table1", "--only", "finger_runner", "--single"]),
     ("IPOPT and FATROP side by side (issue 13)", ["bench.solvers"], ["bench.solvers", "--quick"]),
+    ("MUMPS orderings on the fine stage (issue 13)", ["bench.orderings"], ["bench.orderings", "--quick"]),
     ("random morphologies (issue 7)", ["bench.sweep"], ["bench.sweep", "--count", "6"]),
     ("default plans in MuJoCo under their feedback law (issue 11)", ["bench.physics"],
      ["bench.physics", "--only", "finger_runner", "--tasks", "cycle"]),
