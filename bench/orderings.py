@@ -46,6 +46,7 @@ def settings_for(argv: list[str]):
 
 def ms_per_iteration(m, s, order: int, iterations: int) -> float:
     """Wall ms in IPOPT's search direction per iteration of the first solve's log (NaN if none)."""
+    from planner.errors import PlannerError
     from planner.plan import plan
 
     s = replace(s, mumps_pivot_order=order, coarse_factor=1, max_iter=iterations, energy_stage=False,
@@ -53,7 +54,7 @@ def ms_per_iteration(m, s, order: int, iterations: int) -> float:
     with tempfile.TemporaryDirectory() as d:
         try:
             plan(m, s, d, quiet=True)
-        except Exception:           # a stage stopped at max_iter may leave no plan: the log is what counts
+        except PlannerError:        # a stage stopped at max_iter may leave no plan: the log is what counts
             pass
         logs = sorted(Path(d).rglob("solver.log"))
         txt = logs[0].read_text() if logs else ""
@@ -69,7 +70,7 @@ def run(cases: list[str], orders: list[int], iterations: int) -> list[dict]:
         for _ in range(2):
             for o in orders:
                 times[o].append(ms_per_iteration(m, s, o, iterations))
-        best = {o: min(v) for o, v in times.items()}
+        best = {o: min((x for x in v if math.isfinite(x)), default=math.nan) for o, v in times.items()}
         row = {"case": f"gaitforge plan {case}", "nodes": s.nodes}
         for o in orders:
             row[f"{ORDER_NAMES[o]}_ms"] = best[o]

@@ -133,7 +133,9 @@ def _check_ground_under(s: PlanSettings, P0: np.ndarray, base0: np.ndarray) -> N
                     f"the height map {t.source or ''} covers x {xs[0]:.3f} to {xs[-1]:.3f} m and y {ys[0]:.3f} to "
                     f"{ys[-1]:.3f} m, but at the {when} the feet are at x {x.min():.3f} to {x.max():.3f} m, y "
                     f"{y.min():.3f} to {y.max():.3f} m: off the map, where the replay has no ground; move the map "
-                    "(its x0 and y0), give a larger one" + (", or plan a shorter distance" if when == "end" else ""))
+                    "(its x0 and y0), give a larger one" + (("" if when != "end" else
+                                                             ", plan a shorter distance or another heading"
+                                                             if yaw else ", or plan a shorter distance")))
     elif t.kind == "stairs":
         edges = t.x0 + t.run * np.arange(t.steps)
         gap = np.abs(P0[0][:, None] - edges[None, :])

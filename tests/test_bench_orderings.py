@@ -11,5 +11,5 @@ def test_orderings_times_a_real_fine_stage_per_iteration():
     assert s.task == "cycle" and s.nodes == 16
     ms = orderings.ms_per_iteration(m, s, 6, 3)          # QAMD, 3 iterations of the fine stage
     assert math.isfinite(ms) and 0 < ms < 5000
-    m, r = orderings.settings_for(["finger_runner", "--distance", "1"])
-    assert r.task == "reach" and r.nodes >= 20          # a reach gets its nodes for the speed limit
+    m, r = orderings.settings_for(["finger_runner"])
+    assert r.task == "reach" and r.nodes > 300          # 8 m within the speed limit: 316 nodes, not 150

@@ -415,8 +415,18 @@ def test_a_goal_with_a_heading_checks_the_end_footprint_turned(tmp_path):
     base0 = np.zeros(2)
     s = PlanSettings(task="reach", mode="3d", terrain=T, goal=(0.2, 0.0), distance=0.2)
     _check_ground_under(s, P0, base0)                                          # 0.5 m ahead: -0.1..0.5 fits
-    with pytest.raises(ImpossibleTaskError, match="at the end"):
+    with pytest.raises(ImpossibleTaskError, match="at the end.*another heading"):
         _check_ground_under(replace(s, heading=np.pi / 2), P0, base0)      # feet at y -0.3..0.3: off
+    # an uneven footprint (feet 0.05 and 0.35 m to the base's left, y) on a map from y = -0.2 to 0.6 m: turned
+    # +90 degrees about the base they go to x -0.05 and -0.35 (on the map), turned -90 to x 0.05 and 0.35 too, but
+    # on a map that ends at x = 0.1 only the +90 turn stays on it: the sign of the turn counts
+    np.savetxt(tmp_path / "side.csv", np.zeros((17, 11)), delimiter=",")   # x -0.4..0.1, y -0.2..0.6
+    T2 = parse_terrain(f"heightmap:{tmp_path / 'side.csv'},0.05,1,-0.4,-0.2")
+    P1 = np.array([[0.0, 0.0], [0.05, 0.35], [0.0, 0.0]])
+    s2 = PlanSettings(task="reach", mode="3d", terrain=T2, goal=(0.0, 0.1), distance=0.1)
+    _check_ground_under(replace(s2, heading=np.pi / 2), P1, base0)
+    with pytest.raises(ImpossibleTaskError, match="at the end"):
+        _check_ground_under(replace(s2, heading=-np.pi / 2), P1, base0)
 
 
 @pytest.mark.mujoco
