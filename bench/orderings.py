@@ -30,18 +30,15 @@ _CSD = re.compile(r"ComputeSearchDirection\.+:\s+[\d.]+ \(sys:\s+[\d.]+ wall:\s+
 
 
 def settings_for(argv: list[str]):
-    """(Morphology, PlanSettings) of ``gaitforge plan ARGV`` (a reach without --nodes: its nodes)."""
+    """(Morphology, PlanSettings) of ``gaitforge plan ARGV``, its speed limit's horizon included (as
+    bench.physics sets them up)."""
     from gaitforge.cli import build_parser
-    from gaitforge.cmd_plan import settings_from_args
-    from planner.plan import reach_nodes
+    from gaitforge.cmd_plan import fit_speed_limit, settings_from_args
     from urdf_io import load_character
 
-    a = build_parser().parse_args(["plan", *argv])
+    a = build_parser().parse_args(["plan", *argv, "--quiet"])
     m = load_character(a.character)
-    s = settings_from_args(m, a)
-    if s.task == "reach" and a.nodes is None:
-        s = replace(s, nodes=reach_nodes(m, s))
-    return m, s
+    return m, fit_speed_limit(m, settings_from_args(m, a), a)
 
 
 def ms_per_iteration(m, s, order: int, iterations: int) -> float:

@@ -97,15 +97,13 @@ def precheck(m: Morphology, dyn: Dynamics, s: PlanSettings, nlp: NLP) -> None:
             f"and {s.nodes} nodes of at most {s.hm * s.h_max:g} s give {T_max:.2f} s: use --nodes "
             f"{nodes_for_duration(s, T_min)} or more, or a higher --max-froude")
     if s.task == "reach":
+        what = (f"--to {s.goal[0]:g},{s.goal[1]:g} ({reach_length(s):g} m away)" if s.goal is not None
+                else f"--distance {s.distance} m")
         v_needed = reach_length(s) / T_max
         if v_needed > 50.0:
-            what = (f"--to {s.goal[0]:g},{s.goal[1]:g} ({reach_length(s):g} m away)" if s.goal is not None
-                    else f"--distance {s.distance} m")
             raise ImpossibleTaskError(f"{what} in at most {T_max:.2f} s needs {v_needed:.0f} m/s")
         # friction bound: the ground can accelerate the centre of mass by at most mu g
         if s.distance > 0.5 * s.mu * 9.81 * T_max**2 * 1.0 + 1e-9:
-            what = (f"--to {s.goal[0]:g},{s.goal[1]:g} ({s.distance:g} m away)" if s.goal is not None
-                    else f"--distance {s.distance} m")
             raise ImpossibleTaskError(f"{what} is beyond what friction mu={s.mu} allows in "
                                       f"{T_max:.2f} s ({0.5 * s.mu * 9.81 * T_max**2:.2f} m)")
 
@@ -127,15 +125,14 @@ def _check_ground_under(s: PlanSettings, P0: np.ndarray, base0: np.ndarray) -> N
         c, si = math.cos(yaw), math.sin(yaw)
         rx, ry = P0[0] - base0[0], P0[1] - base0[1]
         end_x, end_y = end_base[0] + c * rx - si * ry, end_base[1] + si * rx + c * ry
-        for when, x, y in (("start", P0[0], P0[1]), ("end", end_x, end_y)):
+        end_remedy = ", plan a shorter distance or another heading" if yaw else ", or plan a shorter distance"
+        for when, x, y, remedy in (("start", P0[0], P0[1], ""), ("end", end_x, end_y, end_remedy)):
             if x.min() < xs[0] or x.max() > xs[-1] or y.min() < ys[0] or y.max() > ys[-1]:
                 raise ImpossibleTaskError(
                     f"the height map {t.source or ''} covers x {xs[0]:.3f} to {xs[-1]:.3f} m and y {ys[0]:.3f} to "
                     f"{ys[-1]:.3f} m, but at the {when} the feet are at x {x.min():.3f} to {x.max():.3f} m, y "
                     f"{y.min():.3f} to {y.max():.3f} m: off the map, where the replay has no ground; move the map "
-                    "(its x0 and y0), give a larger one" + (("" if when != "end" else
-                                                             ", plan a shorter distance or another heading"
-                                                             if yaw else ", or plan a shorter distance")))
+                    f"(its x0 and y0), give a larger one{remedy}")
     elif t.kind == "stairs":
         edges = t.x0 + t.run * np.arange(t.steps)
         gap = np.abs(P0[0][:, None] - edges[None, :])
