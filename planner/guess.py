@@ -150,14 +150,15 @@ def settle_contacts(values: dict[str, np.ndarray], nlp: NLP) -> dict[str, np.nda
 
 def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
     """The default guess plus a leg swing: each leg's chain of joints oscillates at a stride frequency
-    of 0.3 sqrt(g / L); legs alternate along each side from front to back and the sides are half a
-    period apart (bipeds alternate, quadrupeds trot, hexapods tripod). Joints whose axis points along
-    -y swing with the opposite sign, so mirrored legs move alike. Starts from rest in a reach task."""
+    of ``seed_stride`` sqrt(g / L) (default 0.3), ``seed_amplitude`` x 0.35 rad at its first joint and x
+    0.25 rad below; legs alternate along each side from front to back and the sides are half a period
+    apart (bipeds alternate, quadrupeds trot, hexapods tripod). Joints whose axis points along -y swing
+    with the opposite sign, so mirrored legs move alike. Starts from rest in a reach task."""
     g = default_guess(nlp)
     s, lay, dyn = nlp.settings, nlp.dyn.layout, nlp.dyn
     N = s.nodes
     t = np.concatenate([[0.0], np.cumsum(g["h"] * s.hm)])
-    omega = 2 * np.pi * 0.3 * np.sqrt(9.81 / nlp.scales.length)
+    omega = 2 * np.pi * s.seed_stride * np.sqrt(9.81 / nlp.scales.length)
     if s.task == "cycle" and s.symmetric and t[-1] > 0:
         # the two sides half a period apart mirror each other after half the cycle only with an odd
         # number of strides in it: the nearest
@@ -200,7 +201,7 @@ def gait_guess(nlp: NLP, m) -> dict[str, np.ndarray]:
             i = lay.n_base + lay.joint_names.index(name)
             # a joint whose axis points along -y (a mirrored leg) swings the other way for the same angle
             sign = -1.0 if axes[name][1] < -0.5 else 1.0
-            amp = sign * (0.35 if depth == 0 else 0.25)
+            amp = sign * s.seed_amplitude * (0.35 if depth == 0 else 0.25)
             ph = phase + (0.0 if depth == 0 else np.pi / 2)
             wave = amp * np.sin(omega * t + ph)
             dwave = amp * omega * np.cos(omega * t + ph)

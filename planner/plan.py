@@ -426,7 +426,7 @@ def replace_plan_files(src: Path, final: Path) -> None:
             (final / (f.name + ".part")).replace(final / f.name)
 
 
-def _write_report(out: Path, report: dict) -> None:
+def write_report(out: Path, report: dict) -> None:
     """``out/report.json``, atomically (strict JSON: non-finite floats as strings)."""
     tmp = out / "report.json.part"
     tmp.write_text(json.dumps(_strict_json(report), indent=2, default=_json_default, allow_nan=False))
@@ -767,14 +767,14 @@ def plan_to_step_target(m: Morphology, s: PlanSettings, out_dir: str | Path | No
             if r2.interrupted:          # the user stopped it: the kept plan says so, and the command exits 4
                 r.report["step_refinement_interrupted"] = True
                 if out_dir is not None:
-                    _write_report(Path(out_dir), r.report)
+                    write_report(Path(out_dir), r.report)
             return r
         r2.report["step_refined_from"] = {"hm": s.hm, "nodes": s.nodes, "joint_error_rad": err,
                                           "iterations": r.report["iterations"], "wall_s": r.report["wall_s"]["total"]}
         if out_dir is None:
             return r2
         out = Path(out_dir)
-        _write_report(Path(tmp), r2.report)
+        write_report(Path(tmp), r2.report)
         replace_plan_files(Path(tmp), out)      # same file system or not: each file lands whole (os.replace
         return replace(r2, out_dir=out)         # within the temporary folder's, else a copy then rename)
 
@@ -808,14 +808,14 @@ def plan_free_if_mirror_fails(m: Morphology, s: PlanSettings, out_dir: str | Pat
             if r2.interrupted:          # the user stopped it: the kept plan says so, and the command exits 4
                 r.report["free_cycle_interrupted"] = True
                 if out_dir is not None:
-                    _write_report(Path(out_dir), r.report)
+                    write_report(Path(out_dir), r.report)
             return r
         r2.report["mirror_tried"] = {"status": r.status, "iterations": r.report["iterations"],
                                      "wall_s": r.report["wall_s"]["total"]}
         if out_dir is None:
             return r2
         out = Path(out_dir)
-        _write_report(Path(tmp), r2.report)
+        write_report(Path(tmp), r2.report)
         replace_plan_files(Path(tmp), out)
         return replace(r2, out_dir=out)
 
@@ -888,7 +888,7 @@ def _finish(m, s, nlp, dyn, traj, vals, stages, out, status, success, interrupte
             gains.save(out / "gains.npz")
         elif (out / "gains.npz").exists():
             (out / "gains.npz").unlink()      # a stale law of an earlier plan must not pass for this one's
-        _write_report(out, report)
+        write_report(out, report)
     return PlanResult(trajectory=traj, report=report, converged=converged, interrupted=bool(interrupted),
                       status=status, out_dir=out, gains=gains)
 

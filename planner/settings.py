@@ -98,6 +98,8 @@ class PlanSettings:
     verbose: bool = False
     pitch_limit: float = 0.5               # base pitch (and roll in 3d) within +- this of the start, rad
     guess: str = "gait"                    # gait: legs swing in alternation; still: pose held
+    seed_stride: float = 0.3               # the gait seed's stride frequency, in sqrt(g / L)
+    seed_amplitude: float = 1.0            # the gait seed's leg swing, x its default (0.35 rad hip, 0.25 below)
     ipopt_options: tuple = ()              # extra (name, value) IPOPT options, e.g. (("mu_init", 1e-2),)
     terrain: Terrain = FLAT                # the ground (planner.terrain): contacts, clearance, friction follow it
     edge_clearance: bool = False           # on stairs: limbs clear the edges, feet clear a ridge along them
@@ -192,6 +194,12 @@ class PlanSettings:
             bad("solver", "fatrop cannot hold a cycle's periodicity (it couples the first and last stages): use ipopt")
         if self.guess not in ("still", "gait"):
             bad("guess", "must be still or gait")
+        if not (isinstance(self.seed_stride, (int, float)) and math.isfinite(self.seed_stride)
+                and 0.05 <= self.seed_stride <= 2.0):
+            bad("seed_stride", "must be a number from 0.05 to 2 (strides per second in sqrt(g / L))")
+        if not (isinstance(self.seed_amplitude, (int, float)) and math.isfinite(self.seed_amplitude)
+                and 0.0 <= self.seed_amplitude <= 3.0):
+            bad("seed_amplitude", "must be a number from 0 to 3 (x the gait seed's default swing)")
         for name in ("tol", "constr_viol_tol", "coarse_tol", "coarse_constr_viol_tol"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
