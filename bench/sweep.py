@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, write
+from gaitforge.replay_tries import DEFAULT_TRIES, plan_until_it_replays, seed_variants
 from planner.errors import PlannerInputError
 from planner.nlp import METHOD_BAND
 from planner.plan import (body_band, body_grf, body_length, body_step, plan, plan_free_if_mirror_fails,
@@ -87,7 +88,7 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
         standing_start: bool = PlanSettings.standing_start, landed_end: bool = PlanSettings.landed_end,
         done: dict[str, dict] | None = None, on_row=None, overrides: dict | None = None,
         band_per_length: float | None = None, only: set[int] | None = None, jobs: int = 1,
-        keep: Path | None = None, control: str | None = None, cycle: bool = False) -> list[dict]:
+        keep: Path | None = None, control: str | None = None, cycle: bool = False, tries: int = 1) -> list[dict]:
     """Plan (and verify) ``count`` random creatures (``only``: those indices of them); rows of ``done`` (by
     creature name, from an earlier run of the same settings) are kept instead of planned again, and
     ``on_row(rows)`` is called after each new row, so an interrupted sweep loses at most the creatures it
@@ -98,11 +99,14 @@ def run(count: int = 30, seed: int = 0, nodes: int = 60, verify: bool = True,
     creature's files and plan in keep/NAME (to replay them again later; creatures kept from ``done``
     are not planned, so not written); ``control``: the verify's control (None: the
     plan's feedback law, as gaitforge verify); ``cycle``: plan each creature's loopable cycle instead, at the
-    reach's mean speed, mirror-symmetric when its body is its own mirror image (as ``gaitforge plan --cycle``)."""
+    reach's mean speed, mirror-symmetric when its body is its own mirror image (as ``gaitforge plan --cycle``);
+    ``tries`` > 1: plan again from other gait seeds while a plan does not verify (as ``gaitforge plan
+    --tries``; ``gaitforge.replay_tries``), the row's ``tries`` and ``kept_try`` say how many and which."""
     config = dict(seed=seed, nodes=nodes, verify=verify, integrator=integrator, hm=hm, no_slide=no_slide,
                   land_first=land_first, energy=energy, max_loading_rate=max_loading_rate, mode=mode,
                   standing_start=standing_start, landed_end=landed_end, overrides=dict(overrides or {}),
-                  band_per_length=band_per_length, keep=str(keep) if keep else None, control=control, cycle=cycle)
+                  band_per_length=band_per_length, keep=str(keep) if keep else None, control=control, cycle=cycle,
+                  tries=tries)
     rng = np.random.default_rng(seed)
     names = [random_creature(rng, i)[0].name for i in range(count)]   # the stream as drawn, creature by creature
     todo = [i for i in range(count) if (only is None or i in only) and names[i] not in (done or {})]
@@ -180,9 +184,17 @@ def plan_creature(i: int, config: dict) -> dict:
             planner = plan if hm is not None else plan_to_step_target
             if config.get("cycle") and s.symmetric and "symmetric" not in config["overrides"]:
                 # the mirror is the default there, not asked for: a stalled one gets the free cycle too
-                r = plan_free_if_mirror_fails(m, s, folder / "plan", planner=planner, quiet=True)
+                def once(m, s, out, **kw):
+                    return plan_free_if_mirror_fails(m, s, out, planner=planner, **kw)
             else:
-                r = planner(m, s, folder / "plan", quiet=True)
+                once = planner
+            tries = config.get("tries", 1) if config["verify"] and _can_replay() else 1
+            if tries > 1:
+                r = plan_until_it_replays(m, s, folder / "plan", planner=once, tries=tries, quiet=True,
+                                          log=lambda msg: None)
+                row.update(tries=len(r.report["replay_tries"]), kept_try=r.report["replay_kept"] + 1)
+            else:
+                r = once(m, s, folder / "plan", quiet=True)
             row["symmetric"] = bool(r.report["settings"]["symmetric"])
             row.update(converged=r.converged, status=r.status, iterations=r.report["iterations"],
                        solve_s=time.perf_counter() - t0,
@@ -248,7 +260,7 @@ CYCLE_NODES = 40   # a --cycle creature's steps, as gaitforge plan --cycle
 
 COLUMNS = ["creature", "legs", "segments", "mass_kg", "leg_m", "distance_m", "symmetric", "hm_s", "converged", "iterations", "solve_s",
            "step_err_p90", "peak_grf_bw", "airborne", "verified", "control", "replay_distance_pct", "locally_consistent", "local_base_err_L", "local_joint_err_rad",
-           "verify_cause", "fell_at_s", "fell_reason", "wbc_replay_pct", "wbc_fell_at_s", "cause"]
+           "verify_cause", "fell_at_s", "fell_reason", "wbc_replay_pct", "wbc_fell_at_s", "tries", "kept_try", "cause"]
 
 
 def main(argv=None):
@@ -290,6 +302,9 @@ def main(argv=None):
                     help="the verify's control (default: each plan's feedback law, as gaitforge verify)")
     ap.add_argument("--cycle", action="store_true", help="plan each creature's loopable cycle (40 steps, the reach's "
                     "mean speed; mirror-symmetric where its body mirrors, as gaitforge plan --cycle) instead of its reach")
+    ap.add_argument("--tries", type=int, default=DEFAULT_TRIES, metavar="N",
+                    help="as gaitforge plan --tries: plan again from other gait seeds while a plan does not verify, "
+                         f"N plans at most (default {DEFAULT_TRIES}, as gaitforge plan; 1: plan once)")
     ap.add_argument("--resume", action="store_true",
                     help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
@@ -304,7 +319,7 @@ def main(argv=None):
                standing_start=a.standing_start, landed_end=a.landed_end, done=done,
                on_row=lambda rows: _write(a, rate, rows), overrides=_overrides(a.set),
                band_per_length=a.band_per_length, only=_indices(a.only), jobs=a.jobs, keep=a.keep,
-               control=a.control, cycle=a.cycle)
+               control=a.control, cycle=a.cycle, tries=a.tries)
     print(_write(a, rate, rows))
     return rows
 
@@ -334,6 +349,15 @@ def _indices(text: str | None) -> set[int] | None:
     return out
 
 
+def _tries_text(a) -> str:
+    n = getattr(a, "tries", 1)
+    if n <= 1:
+        return ", one try"
+    s = PlanSettings(task="cycle" if getattr(a, "cycle", False) else "reach")
+    seeds = ", ".join(f"({f:g}, {m:g})" for f, m in seed_variants(s, n))
+    return f", up to {n} tries from gait seeds (stride sqrt(g/L), swing) {seeds}"
+
+
 def _write(a, rate, rows: list[dict]) -> str:
     """Write bench/results/NAME.md and .json for the rows so far; the Markdown."""
     conv = sum(r["converged"] for r in rows)
@@ -355,7 +379,8 @@ def _write(a, rate, rows: list[dict]) -> str:
                      ", landed end" if a.landed_end else "",
                      f", max loading rate {rate:g} bw/s" if rate else ", no loading-rate limit",
                      f", height band {a.band_per_length:g} L" if a.band_per_length else "",
-                     "".join(f", {item}" for item in a.set), f", creatures {a.only}" if a.only else ""])
+                     "".join(f", {item}" for item in a.set), f", creatures {a.only}" if a.only else "",
+                     _tries_text(a)])
     wanted = len(_indices(a.only) or range(a.count))
     partial = f" (partial: {len(rows)} of {wanted})" if len(rows) < wanted else ""
     step = f"{a.hm} s" if a.hm else "each creature's step for its size"

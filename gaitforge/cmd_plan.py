@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from gaitforge import exitcodes
+from gaitforge.replay_tries import DEFAULT_TRIES, MAX_TRIES, can_check, describe_seed, plan_until_it_replays
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
 from planner.nlp import METHOD_BAND, METHOD_GRF
 from planner.plan import (REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_free_if_mirror_fails,
@@ -52,6 +53,12 @@ def register(sub) -> None:
                    help="base pitch (and roll in 3d) kept within +- this of the start, rad (default 0.5)")
     p.add_argument("--guess", choices=["gait", "still"], default="gait",
                    help="initial guess: legs swinging in alternation (default) or the pose held still")
+    p.add_argument("--seed-stride", type=float, metavar="F",
+                   help="the gait seed's stride frequency, F sqrt(g / L) (default 0.3; a reach's later tries of --tries "
+                   "take 0.22, then 0.4; report.json replay_tries says which seed a plan came from)")
+    p.add_argument("--seed-amplitude", type=float, metavar="A",
+                   help="the gait seed's leg swing, A x its default of 0.35 rad at the hip and 0.25 below (default 1; "
+                   "a cycle's later tries of --tries take 0.7, then 1.4)")
     p.add_argument("--integrator", choices=list(TRANSCRIPTIONS), default=None,
                    help="transcription of each step: radau3 (default: Radau IIA collocation, order 5), radau2, "
                    "gauss2, hermite_simpson, midpoint, backward (Euler), trapezoidal, forward (the method's paper)")
@@ -145,6 +152,11 @@ def register(sub) -> None:
                                                 "x >= --distance (final heading free unless --heading)")
     p.add_argument("--turn-rate", type=float, metavar="DEG_PER_S",
                    help="3d cycle: a turning gait; the loop ends rotated by this rate x the period and moved along the arc")
+    p.add_argument("--tries", type=int, metavar="N",
+                   help="replay each converged plan in MuJoCo under its feedback law, as `gaitforge verify` does, and "
+                   "while it does not verify (or the plan does not converge) plan again from another gait seed, up to "
+                   f"N plans in all; the first that verifies is kept, else the best (default {DEFAULT_TRIES} with the "
+                   "sim extra installed, from the gait seed; 1: plan once, no replay)")
     p.add_argument("--out", type=Path, help="output folder (default runs/CHARACTER)")
     p.add_argument("--verbose", action="store_true", help="show IPOPT's own log")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -187,6 +199,9 @@ def settings_from_args(m, args) -> PlanSettings:
         height_band=args.height_band if args.height_band is not None else d.height_band if d.height_band is not None
         else body_band(m, mode, terrain),
         smooth_weight=args.smooth, pitch_limit=args.pitch_band, guess=args.guess,
+        seed_stride=args.seed_stride if getattr(args, "seed_stride", None) is not None else PlanSettings.seed_stride,
+        seed_amplitude=(args.seed_amplitude if getattr(args, "seed_amplitude", None) is not None
+                        else PlanSettings.seed_amplitude),
         integrator=args.integrator or PlanSettings.integrator, solver=args.solver,
         max_grf=args.max_grf if args.max_grf is not None else d.max_grf if d.max_grf is not None
         else servo_or_body_grf(m, args),
@@ -288,6 +303,41 @@ def _symmetric(args, m, cycle: bool, nodes: int, mode: str) -> bool:
     if m.planning.symmetric is not None:
         return m.planning.symmetric
     return can_mirror(m, mode)
+
+
+def replay_tries(args, s: PlanSettings, warm) -> int:
+    """How many plans ``plan`` may make to find one that verifies (``--tries``): by default
+    ``DEFAULT_TRIES`` when the plan starts from the gait seed and MuJoCo is installed, else 1."""
+    n = getattr(args, "tries", None)
+    from_seed = warm is None and s.guess == "gait"
+    if n is None:
+        return DEFAULT_TRIES if from_seed and can_check() else 1
+    if not 1 <= n <= MAX_TRIES:
+        raise PlannerInputError(f"--tries {n}: must be a whole number from 1 to {MAX_TRIES}")
+    if n > 1 and not from_seed:
+        raise PlannerInputError(f"--tries {n}: another try starts from another gait seed, and this plan starts "
+                                + ("from --warm-start" if warm is not None else "from the pose held still (--guess still)")
+                                + ": use --tries 1")
+    if n > 1 and not can_check():
+        raise PlannerInputError(f"--tries {n}: replaying a plan needs MuJoCo (pip install 'gaitforge[sim]'); "
+                                "use --tries 1")
+    return n
+
+
+def replay_tried(report: dict) -> dict | None:
+    """The kept try's record of report.json ``replay_tries``, or None (planned once, not replayed)."""
+    tries = report.get("replay_tries")
+    return tries[report.get("replay_kept", 0)] if tries else None
+
+
+def _replay_text(t: dict) -> str:
+    if t.get("verifies") is None:
+        return "not replayed (" + ("interrupted" if t["interrupted"] else "not converged") + ")"
+    if t.get("error"):
+        return f"could not run ({t['error']})"
+    return (f"{t['replay_distance_pct']:.1f}% of the distance, "
+            + (f"fell at {t['fell_at_s']:.2f} s" if t.get("fell_at_s") is not None else "no fall")
+            + ("; verifies" if t["verifies"] else "; does NOT verify: " + ", ".join(t["failed"])))
 
 
 def _travel(traj, s: PlanSettings) -> float:
@@ -544,9 +594,17 @@ def _run(args, stop) -> int:
     planner = plan_to_step_target if own_step else plan
     if s.symmetric and getattr(args, "symmetric", None) is None and m.planning.symmetric is None:
         # the mirror is our default, not the user's: a mirrored cycle that stalls gets the free one too
-        r = plan_free_if_mirror_fails(m, s, out, planner=planner, warm_start=warm, quiet=args.quiet, stop=stop)
+        def once(m, s, out, **kw):
+            return plan_free_if_mirror_fails(m, s, out, planner=planner, warm_start=warm, **kw)
     else:
-        r = planner(m, s, out, warm_start=warm, quiet=args.quiet, stop=stop)
+        def once(m, s, out, **kw):
+            return planner(m, s, out, warm_start=warm, **kw)
+    tries = replay_tries(args, s, warm)
+    if tries > 1:
+        r = plan_until_it_replays(m, s, out, planner=once, tries=tries, quiet=args.quiet, stop=stop,
+                                  log=lambda msg: None if args.quiet else print(msg, file=sys.stderr, flush=True))
+    else:
+        r = once(m, s, out, quiet=args.quiet, stop=stop)
     rep = r.report
     res = rep["residuals"]
     verdict = "interrupted" if r.interrupted else ("converged" if r.converged else "NOT converged")
@@ -611,8 +669,22 @@ def _run(args, stop) -> int:
           + (f" and the feedback law {where / 'gains.npz'}" if fb else "")
           + (f" (an error left after a period is x {pm:.2f} of the last in the plan's model"
              + (": the law does not hold the loop" if pm >= 1 else "") + ")" if pm is not None else ""))
+    kept = replay_tried(rep)
+    if kept is not None:
+        n = len(rep["replay_tries"])
+        print(f"  replay in MuJoCo under its feedback law (as gaitforge verify): {_replay_text(kept)}"
+              + (f"; try {rep['replay_kept'] + 1} of {n} kept, from the gait seed with "
+                 f"{describe_seed(kept['seed_stride'], kept['seed_amplitude'])}" if n > 1 else ""))
+        if kept["verifies"] is False and r.converged:
+            print(f"{m.name}: WARNING: the plan converged but does not verify in MuJoCo "
+                  f"({', '.join(kept['failed']) or kept.get('error') or 'replay'}) after {n} "
+                  f"{'try' if n == 1 else 'tries'}: see `gaitforge verify {where}`", file=sys.stderr)
     if r.interrupted:
         print(f"{m.name}: interrupted ({r.status}); the current iterate was saved, marked interrupted",
+              file=sys.stderr)
+        return exitcodes.INTERRUPTED
+    if rep.get("replay_tries_interrupted"):
+        print(f"{m.name}: interrupted while planning again from another seed; the best plan so far is kept",
               file=sys.stderr)
         return exitcodes.INTERRUPTED
     if rep.get("free_cycle_interrupted"):

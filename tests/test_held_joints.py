@@ -203,7 +203,7 @@ def test_plan_flags_a_held_joint_over_its_limit(tmp_path, capsys):
     (tmp_path / "quad.toml").write_text(text + "\n[joints.tail_joint]\neffort = 0.05\n")
     out = tmp_path / "plan"
     rc = main(["plan", str(tmp_path / "quad.toml"), "--nodes", "20", "--distance", "0.3", "--integrator", "backward",
-               "--out", str(out), "--quiet"])
+               "--tries", "1", "--out", str(out), "--quiet"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     rep = json.loads((out / "report.json").read_text())

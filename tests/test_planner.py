@@ -103,7 +103,7 @@ def test_report_has_the_froude_number_and_plan_warns_when_fast(reach, tmp_path, 
     v = (tr.base_pos[-1, 0] - tr.base_pos[0, 0]) / tr.t[-1]
     assert np.isclose(rep["froude"], v * v / (9.81 * L)) and rep["froude"] == froude_number(tr, L)
     # 1.2 m in 12 steps of at most 20 ms: over 5 m/s for a 0.5 m runner, Froude > 5
-    code = main(["plan", "finger_runner", "--distance", "1.2", "--nodes", "12", "--max-iter", "1",
+    code = main(["plan", "finger_runner", "--distance", "1.2", "--nodes", "12", "--max-iter", "1", "--tries", "1",
                  "--out", str(tmp_path / "fast"), "--quiet"])
     assert code in (exitcodes.OK, exitcodes.NOT_CONVERGED)
     out = capsys.readouterr().out
@@ -904,7 +904,7 @@ def test_speed_limit_sets_the_horizon_of_a_reach(runner, tmp_path, capsys):
     assert not (tmp_path / "refused").exists()
     # a real solve: 1 m in 40 steps of at most 20 ms at Froude <= 0.34 takes at least 0.78 s of the 0.8 allowed
     F = round((1.0 / 0.78) ** 2 / (9.81 * L), 6)
-    code = main(["plan", "finger_runner", "--distance", "1", "--nodes", "40", "--max-froude", str(F),
+    code = main(["plan", "finger_runner", "--distance", "1", "--nodes", "40", "--max-froude", str(F), "--tries", "1",
                  "--out", str(tmp_path / "slow"), "--quiet"])
     assert code == exitcodes.OK
     rep = json.loads((tmp_path / "slow" / "report.json").read_text())

@@ -229,12 +229,13 @@ def test_gaitforge_plan_says_when_it_planned_again_at_a_finer_step(tmp_path, mon
 
     toml = write_character(tiny_hopper(), tmp_path / "c", "tiny")
     monkeypatch.setattr(cmd_plan, "body_step", lambda *a, **k: 0.03)
-    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--quiet", "--out", str(tmp_path / "p")])
+    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--tries", "1", "--quiet",
+               "--out", str(tmp_path / "p")])
     out = capsys.readouterr().out
     assert rc == 0 and "planned again at a finer step: the first plan, 24 nodes of 30 ms" in out
     assert "within the 1e-3 / 1e-2 rad target" in out and "replan with --hm" not in out
     assert json.loads((tmp_path / "p" / "report.json").read_text())["step_refined_from"]["hm"] == 0.03
-    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--hm", "0.03", "--quiet",
+    rc = main(["plan", str(toml), "--nodes", "24", "--distance", "0.2", "--hm", "0.03", "--tries", "1", "--quiet",
                "--out", str(tmp_path / "q")])
     out = capsys.readouterr().out
     assert "planned again" not in out and "replan with --hm" in out
