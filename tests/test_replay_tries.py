@@ -102,3 +102,26 @@ def test_tries_are_refused_where_no_seed_varies(tmp_path, plan_dir, capsys):
         err = capsys.readouterr().err
         assert code == exitcodes.BAD_INPUT and why in err, err
         assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.mujoco
+def test_an_interrupted_later_try_keeps_the_best_plan_so_far(tmp_path):
+    """Ctrl-C (the stop event) during the second try: the first plan stays in place, its report says
+    the tries were interrupted, and the second try is recorded as interrupted."""
+    import threading
+
+    m = load_character("finger_runner")
+    stop = threading.Event()
+
+    def check_then_stop(d):
+        c = check_plan(d)
+        stop.set()                      # as Ctrl-C would, once the first plan is replayed
+        return c | {"verifies": False}
+
+    r = plan_until_it_replays(m, SMALL, tmp_path, planner=plan, tries=3, check=check_then_stop, quiet=True,
+                              stop=stop, log=lambda _: None)
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert rep["replay_tries_interrupted"] is True and rep["replay_kept"] == 0
+    assert [t["interrupted"] for t in rep["replay_tries"]] == [False, True]
+    assert rep["settings"]["seed_stride"] == SMALL.seed_stride and r.converged
+    assert np.allclose(Trajectory.load(tmp_path / "trajectory.npz").q, r.trajectory.q)
