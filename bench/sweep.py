@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, write
-from gaitforge.replay_tries import DEFAULT_TRIES, plan_until_it_replays, seed_variants
+from gaitforge.replay_tries import DEFAULT_TRIES, MAX_TRIES, can_check, plan_until_it_replays, seed_variants
 from planner.errors import PlannerInputError
 from planner.nlp import METHOD_BAND
 from planner.plan import (body_band, body_grf, body_length, body_step, plan, plan_free_if_mirror_fails,
@@ -188,7 +188,7 @@ def plan_creature(i: int, config: dict) -> dict:
                     return plan_free_if_mirror_fails(m, s, out, planner=planner, **kw)
             else:
                 once = planner
-            tries = config.get("tries", 1) if config["verify"] and _can_replay() else 1
+            tries = config.get("tries", 1) if config["verify"] and can_check() else 1
             if tries > 1:
                 r = plan_until_it_replays(m, s, folder / "plan", planner=once, tries=tries, quiet=True,
                                           log=lambda msg: None)
@@ -204,21 +204,13 @@ def plan_creature(i: int, config: dict) -> dict:
             if not r.converged:
                 bad = [k for k, ok in r.report["within_tolerance"].items() if not ok]
                 row["cause"] = r.status if not bad else "residual: " + ",".join(bad)
-            elif config["verify"] and _can_replay():
+            elif config["verify"] and can_check():
                 row.update(_verify(m, folder / "plan", config.get("control")))
         except PlannerInputError as e:
             row.update(converged=False, status="refused", cause=f"refused: {e}", solve_s=time.perf_counter() - t0)
         if config.get("keep"):
             (folder / "row.json").write_text(json.dumps(row, indent=1, default=str))
     return row
-
-
-def _can_replay() -> bool:
-    try:
-        import sim_playback.replay  # noqa: F401  (needs the sim extra)
-    except Exception:
-        return False
-    return True
 
 
 def _print_row(row: dict) -> None:
@@ -308,6 +300,11 @@ def main(argv=None):
     ap.add_argument("--resume", action="store_true",
                     help="keep the creatures already in bench/results/NAME.json (the same settings) and plan the rest")
     a = ap.parse_args(argv)
+    if not 1 <= a.tries <= MAX_TRIES:
+        ap.error(f"--tries {a.tries}: must be a whole number from 1 to {MAX_TRIES}")
+    if a.tries > 1 and a.control:
+        ap.error("--tries picks plans by their own feedback law's replay (as gaitforge plan); with --control "
+                 f"{a.control} the row would report another: add --tries 1")
     rate = a.max_loading_rate or None
     done = {}
     path = RESULTS / f"{a.name}.json"
@@ -351,7 +348,7 @@ def _indices(text: str | None) -> set[int] | None:
 
 def _tries_text(a) -> str:
     n = getattr(a, "tries", 1)
-    if n <= 1:
+    if n <= 1 or not can_check():
         return ", one try"
     s = PlanSettings(task="cycle" if getattr(a, "cycle", False) else "reach")
     seeds = ", ".join(f"({f:g}, {m:g})" for f, m in seed_variants(s, n))

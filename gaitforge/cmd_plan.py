@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 from gaitforge import exitcodes
-from gaitforge.replay_tries import DEFAULT_TRIES, MAX_TRIES, can_check, describe_seed, plan_until_it_replays
+from gaitforge.replay_tries import (DEFAULT_TRIES, MAX_TRIES, TryOutcome, can_check, describe_seed,
+                                    plan_until_it_replays)
 from planner.errors import ImpossibleTaskError, PlannerInputError, TerrainError
 from planner.nlp import METHOD_BAND, METHOD_GRF
 from planner.plan import (REPLAYED_FROUDE, body_band, body_grf, body_step, plan, plan_free_if_mirror_fails,
@@ -310,6 +311,10 @@ def replay_tries(args, s: PlanSettings, warm) -> int:
     ``DEFAULT_TRIES`` when the plan starts from the gait seed and MuJoCo is installed, else 1."""
     n = getattr(args, "tries", None)
     from_seed = warm is None and s.guess == "gait"
+    seeded = [f"--{k}" for k in ("seed-stride", "seed-amplitude") if getattr(args, k.replace("-", "_"), None) is not None]
+    if seeded and not from_seed:
+        raise PlannerInputError(f"{' and '.join(seeded)}: the gait seed is not used by a plan that starts "
+                                + ("from --warm-start" if warm is not None else "from the pose held still (--guess still)"))
     if n is None:
         return DEFAULT_TRIES if from_seed and can_check() else 1
     if not 1 <= n <= MAX_TRIES:
@@ -328,16 +333,6 @@ def replay_tried(report: dict) -> dict | None:
     """The kept try's record of report.json ``replay_tries``, or None (planned once, not replayed)."""
     tries = report.get("replay_tries")
     return tries[report.get("replay_kept", 0)] if tries else None
-
-
-def _replay_text(t: dict) -> str:
-    if t.get("verifies") is None:
-        return "not replayed (" + ("interrupted" if t["interrupted"] else "not converged") + ")"
-    if t.get("error"):
-        return f"could not run ({t['error']})"
-    return (f"{t['replay_distance_pct']:.1f}% of the distance, "
-            + (f"fell at {t['fell_at_s']:.2f} s" if t.get("fell_at_s") is not None else "no fall")
-            + ("; verifies" if t["verifies"] else "; does NOT verify: " + ", ".join(t["failed"])))
 
 
 def _travel(traj, s: PlanSettings) -> float:
@@ -672,7 +667,7 @@ def _run(args, stop) -> int:
     kept = replay_tried(rep)
     if kept is not None:
         n = len(rep["replay_tries"])
-        print(f"  replay in MuJoCo under its feedback law (as gaitforge verify): {_replay_text(kept)}"
+        print(f"  replay in MuJoCo under its feedback law (as gaitforge verify): {TryOutcome.from_dict(kept).replay_text()}"
               + (f"; try {rep['replay_kept'] + 1} of {n} kept, from the gait seed with "
                  f"{describe_seed(kept['seed_stride'], kept['seed_amplitude'])}" if n > 1 else ""))
         if kept["verifies"] is False and r.converged:

@@ -43,6 +43,57 @@ def test_each_try_starts_from_another_seed():
     assert len(seed_variants(SMALL, 99)) == 1 + len(SEED_STRIDES) and seed_variants(SMALL, 1) == [(0.3, 1.0)]
 
 
+def test_a_replay_that_could_not_run_ranks_below_one_that_fell():
+    seed = dict(seed_stride=0.3, seed_amplitude=1.0, status="x", iterations=1, wall_s=1.0, interrupted=False)
+    broken = TryOutcome(**seed, converged=True, verifies=False, error="ReplayModelError: no")
+    fell = TryOutcome(**seed, converged=True, verifies=False, failed=("fall",), distance_pct=99.0, fell_at_s=1.0)
+    short = TryOutcome(**seed, converged=True, verifies=False, failed=("distance",), distance_pct=80.0)
+    stalled = TryOutcome(**seed, converged=False)
+    ok = TryOutcome(**seed, converged=True, verifies=True, distance_pct=97.0)
+    assert ok.rank() > short.rank() > fell.rank() > broken.rank() > stalled.rank()
+    assert TryOutcome.from_dict(fell.to_dict()) == fell and "fell at 1.00 s" in fell.replay_text()
+
+
+def test_a_design_sweeps_keys_stay_as_they_were_with_the_seed_at_its_defaults():
+    """The seed settings are newer than the sweeps' keys: at their defaults they are not hashed, so a design
+    sweep resumed after the upgrade finds its designs; another seed is another design."""
+    import hashlib
+
+    from gaitforge.sweep.design import design_key
+    from urdf_io import variants
+
+    m, s = load_character("finger_runner"), PlanSettings()
+    old = {k: v for k, v in s.to_dict().items() if k not in ("seed_stride", "seed_amplitude")}
+    text = json.dumps({"morphology": variants.content_key(m), "settings": old, "verify": True}, sort_keys=True,
+                      default=repr)
+    assert design_key(m, s, True) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert design_key(m, s.with_(seed_stride=0.22), True) != design_key(m, s, True)
+
+
+@pytest.mark.mujoco
+def test_a_later_try_that_verifies_replaces_the_first_plan_in_its_folder(tmp_path):
+    """The first plan's check is made to fail (its replay runs for real); the second try's real check
+    decides: it verifies, so its files (plan, law, report) replace the first's in the folder."""
+    m = load_character("finger_runner")
+    calls = []
+
+    def first_fails(d):
+        c = check_plan(d)
+        calls.append(c)
+        return c | {"verifies": False} if len(calls) == 1 else c
+
+    r = plan_until_it_replays(m, SMALL, tmp_path, planner=plan, tries=3, check=first_fails, quiet=True,
+                              log=lambda _: None)
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert len(rep["replay_tries"]) == 2 and rep["replay_kept"] == 1 and rep["replay_tries"][1]["verifies"]
+    assert rep["settings"]["seed_stride"] == SEED_STRIDES[0] and r.out_dir == tmp_path
+    assert np.allclose(Trajectory.load(tmp_path / "trajectory.npz").q, r.trajectory.q)
+    from planner.gains import Gains
+
+    assert np.allclose(Gains.load(tmp_path / "gains.npz").K, r.gains.K)
+    assert cli.main(["verify", str(tmp_path)]) == exitcodes.OK
+
+
 @pytest.mark.mujoco
 def test_a_plan_that_verifies_is_kept_after_one_try(tmp_path):
     m = load_character("finger_runner")
@@ -51,7 +102,7 @@ def test_a_plan_that_verifies_is_kept_after_one_try(tmp_path):
     assert r.converged and len(rep["replay_tries"]) == 1 and rep["replay_kept"] == 0
     t = rep["replay_tries"][0]
     assert t["verifies"] is True and t["seed_stride"] == SMALL.seed_stride and 90 <= t["replay_distance_pct"] <= 110
-    assert check_plan(tmp_path)["verifies"]          # what verify says of the files
+    assert cli.main(["verify", str(tmp_path)]) == exitcodes.OK          # what verify says of the files
 
 
 @pytest.mark.mujoco
@@ -70,9 +121,8 @@ def test_a_plan_that_fails_its_check_is_planned_again_and_the_best_kept(tmp_path
     tries = rep["replay_tries"]
     assert [t["seed_stride"] for t in tries] == [SMALL.seed_stride, SEED_STRIDES[0]]
     assert all(t["converged"] and t["verifies"] is False for t in tries)
-    assert len({t["iterations"] for t in tries} | {round(t["replay_distance_pct"], 6) for t in tries}) > 1
-    outcomes = [TryOutcome.from_dict(t) for t in tries]
-    k = max(range(2), key=lambda i: outcomes[i].rank())
+    assert len({(t["iterations"], round(t["replay_distance_pct"], 6)) for t in tries}) == 2   # two other plans
+    k = max(range(2), key=lambda i: (tries[i]["fell_at_s"] is None, -abs(100.0 - tries[i]["replay_distance_pct"])))
     assert rep["replay_kept"] == k and r.report["replay_kept"] == k
     assert rep["settings"]["seed_stride"] == tries[k]["seed_stride"]      # the kept plan's files, not the first's
     assert rep["iterations"] == tries[k]["iterations"]
@@ -106,22 +156,32 @@ def test_tries_are_refused_where_no_seed_varies(tmp_path, plan_dir, capsys):
 
 @pytest.mark.mujoco
 def test_an_interrupted_later_try_keeps_the_best_plan_so_far(tmp_path):
-    """Ctrl-C (the stop event) during the second try: the first plan stays in place, its report says
-    the tries were interrupted, and the second try is recorded as interrupted."""
+    """Ctrl-C (the stop event) while the second try plans: the first plan stays in place, its report
+    says the tries were interrupted and records the second as interrupted. Ctrl-C during the first
+    plan's replay: no second try."""
     import threading
 
     m = load_character("finger_runner")
-    stop = threading.Event()
+    for when in ("second plan", "first replay"):
+        stop, calls, out = threading.Event(), [], tmp_path / when.replace(" ", "_")
 
-    def check_then_stop(d):
-        c = check_plan(d)
-        stop.set()                      # as Ctrl-C would, once the first plan is replayed
-        return c | {"verifies": False}
+        def planner(m, s, where, **kw):
+            calls.append(s.seed_stride)
+            if len(calls) == 2 and when == "second plan":
+                stop.set()                  # as Ctrl-C would, as the second plan starts
+            return plan(m, s, where, **kw)
 
-    r = plan_until_it_replays(m, SMALL, tmp_path, planner=plan, tries=3, check=check_then_stop, quiet=True,
-                              stop=stop, log=lambda _: None)
-    rep = json.loads((tmp_path / "report.json").read_text())
-    assert rep["replay_tries_interrupted"] is True and rep["replay_kept"] == 0
-    assert [t["interrupted"] for t in rep["replay_tries"]] == [False, True]
-    assert rep["settings"]["seed_stride"] == SMALL.seed_stride and r.converged
-    assert np.allclose(Trajectory.load(tmp_path / "trajectory.npz").q, r.trajectory.q)
+        def check(d):
+            c = check_plan(d)
+            if when == "first replay":
+                stop.set()
+            return c | {"verifies": False}
+
+        r = plan_until_it_replays(m, SMALL, out, planner=planner, tries=3, check=check, quiet=True, stop=stop,
+                                  log=lambda _: None)
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["replay_tries_interrupted"] is True and rep["replay_kept"] == 0, when
+        assert [t["interrupted"] for t in rep["replay_tries"]] == ([False, True] if when == "second plan" else [False])
+        assert len(calls) == (2 if when == "second plan" else 1)
+        assert rep["settings"]["seed_stride"] == SMALL.seed_stride and r.converged
+        assert np.allclose(Trajectory.load(out / "trajectory.npz").q, r.trajectory.q)

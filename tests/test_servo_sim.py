@@ -165,7 +165,7 @@ def test_mockbus_sim_serves_a_player_in_another_process(fast_sdk, tmp_path, caps
 def quad_plan(tmp_path_factory):
     out = tmp_path_factory.mktemp("servo_quad_plan")
     rc = main(["plan", "servo_quad", "--cycle", "--nodes", "16", "--servos", str(QUAD_SERVOS), "--out", str(out),
-               "--quiet"])
+               "--tries", "1", "--quiet"])
     assert rc == 0
     rc = main(["schedule", str(out / "trajectory.npz"), "--rate", "100", "--loops", "3", "--out",
                str(out / "schedule.csv")])

@@ -117,9 +117,16 @@ def build_variant(base: Morphology, settings: PlanSettings, varies: tuple[Vary, 
     return m, s.validate()
 
 
+UNKEYED_DEFAULTS = ("seed_stride", "seed_amplitude")
+
+
 def design_key(m: Morphology, s: PlanSettings, verify: bool) -> str:
-    """Content hash of a design's Morphology, its plan settings and whether it is verified."""
-    text = json.dumps({"morphology": variants.content_key(m), "settings": s.to_dict(), "verify": bool(verify)},
+    """Content hash of a design's Morphology, its plan settings and whether it is verified. Settings
+    added since sweeps were first keyed (``UNKEYED_DEFAULTS``) count only when not at their defaults, so a
+    sweep resumed after an upgrade keeps its designs."""
+    settings = {k: v for k, v in s.to_dict().items()
+                if not (k in UNKEYED_DEFAULTS and v == getattr(PlanSettings, k))}
+    text = json.dumps({"morphology": variants.content_key(m), "settings": settings, "verify": bool(verify)},
                       sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
