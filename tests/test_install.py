@@ -102,6 +102,8 @@ def test_short_plan_from_an_empty_folder(installed):
              work, env)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert (work / "out" / "trajectory.npz").is_file() and (work / "out" / "report.json").is_file()
+    # without the sim extra (no MuJoCo) a plan is made once and not replayed
+    assert "replay in MuJoCo" not in r.stdout and "replay_tries" not in (work / "out" / "report.json").read_text()
 
 
 def test_export_from_an_empty_folder(installed):
