@@ -679,8 +679,8 @@ def _run(args, stop) -> int:
               file=sys.stderr)
         return exitcodes.INTERRUPTED
     if rep.get("replay_tries_interrupted"):
-        print(f"{m.name}: interrupted while planning again from another seed; the best plan so far is kept",
-              file=sys.stderr)
+        print(f"{m.name}: interrupted during the replay-checked tries (after {len(rep['replay_tries'])}); the best "
+              "plan so far is kept", file=sys.stderr)
         return exitcodes.INTERRUPTED
     if rep.get("free_cycle_interrupted"):
         print(f"{m.name}: interrupted while planning the free cycle; the mirror-symmetric plan (not converged) is "
