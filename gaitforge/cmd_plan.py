@@ -311,18 +311,17 @@ def replay_tries(args, s: PlanSettings, warm) -> int:
     ``DEFAULT_TRIES`` when the plan starts from the gait seed and MuJoCo is installed, else 1."""
     n = getattr(args, "tries", None)
     from_seed = warm is None and s.guess == "gait"
+    start = "from --warm-start" if warm is not None else "from the pose held still (--guess still)"
     seeded = [f"--{k}" for k in ("seed-stride", "seed-amplitude") if getattr(args, k.replace("-", "_"), None) is not None]
     if seeded and not from_seed:
-        raise PlannerInputError(f"{' and '.join(seeded)}: the gait seed is not used by a plan that starts "
-                                + ("from --warm-start" if warm is not None else "from the pose held still (--guess still)"))
+        raise PlannerInputError(f"{' and '.join(seeded)}: the gait seed is not used by a plan that starts {start}")
     if n is None:
         return DEFAULT_TRIES if from_seed and can_check() else 1
     if not 1 <= n <= MAX_TRIES:
         raise PlannerInputError(f"--tries {n}: must be a whole number from 1 to {MAX_TRIES}")
     if n > 1 and not from_seed:
         raise PlannerInputError(f"--tries {n}: another try starts from another gait seed, and this plan starts "
-                                + ("from --warm-start" if warm is not None else "from the pose held still (--guess still)")
-                                + ": use --tries 1")
+                                f"{start}: use --tries 1")
     if n > 1 and not can_check():
         raise PlannerInputError(f"--tries {n}: replaying a plan needs MuJoCo (pip install 'gaitforge[sim]'); "
                                 "use --tries 1")

@@ -70,12 +70,16 @@ def _load(args):
 
 
 def _morph(args, traj, report=None):
-    """The plan's character, with the drives' armature the plan was made with (report.json
-    ``joint_armature``, written for ``plan --servos``: the URDF has no such field)."""
+    return plan_morph(traj, args.trajectory, report, getattr(args, "character", None))
+
+
+def plan_morph(traj, traj_path, report=None, character: str | None = None):
+    """The plan's character (``character``, else the one its trajectory at ``traj_path`` records), with
+    the drives' armature the plan was made with (report.json ``joint_armature``, written for ``plan
+    --servos``: the URDF has no such field)."""
     from gaitforge.plan_character import plan_character
 
-    return with_armature(load_character(getattr(args, "character", None)
-                                        or plan_character(traj.character, args.trajectory)), report)
+    return with_armature(load_character(character or plan_character(traj.character, traj_path)), report)
 
 
 def with_armature(morph, report):

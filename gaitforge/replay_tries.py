@@ -119,16 +119,14 @@ def describe_seed(stride: float, amplitude: float) -> str:
 def check_plan(plan_dir: Path) -> dict:
     """``gaitforge verify PLAN_DIR`` with its defaults, as data: verifies, failed checks, the checked
     replay's distance (%) and fall. Needs the sim extra (MuJoCo)."""
-    from gaitforge.cmd_sim import with_armature
-    from gaitforge.plan_character import plan_character
+    from gaitforge.cmd_sim import plan_morph
     from planner.gains import Gains
     from planner.trajectory import Trajectory, load_report
     from sim_playback.replay import verify
-    from urdf_io import load_character
 
     path = Path(plan_dir) / "trajectory.npz"
     traj, report = Trajectory.load(path), load_report(path)
-    morph = with_armature(load_character(plan_character(traj.character, path)), report)
+    morph = plan_morph(traj, path, report)
     gains = Gains.load(path.with_name("gains.npz")) if path.with_name("gains.npz").exists() else None
     v = verify(traj, morph, report, gains=gains)
     return {"verifies": bool(v.verifies), "failed": tuple(v.failed), "distance_pct": 100.0 * v.replay.distance_ratio,
@@ -202,12 +200,10 @@ def plan_until_it_replays(m, s: PlanSettings, out_dir: str | Path, *, planner, t
             stopped = _stopped(r, stop)
             o = _outcome(si, r, time.monotonic() - t0, check, stopped)
             outcomes.append(o)
-            if i == 0 and r.interrupted:          # its iterate, where plan left it
+            if i == 0 and stopped:                # the first try stopped: as planner left it
                 return r
             if not stopped and (best is None or o.rank() > outcomes[best[0]].rank()):
                 best = (i, r)
-            if best is None:                      # the first try's nested stage was stopped: as planner left it
-                return r
             stopped = stopped or bool(stop is not None and stop.is_set())    # Ctrl-C during the replay
             if stopped or o.verifies or o.error:
                 if o.error:
